@@ -1,0 +1,326 @@
+"""The `bench` command line: a thin layer over the library (harness, registry, report)."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Annotated, Any
+
+import pandas as pd
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+
+from bench import tables
+from bench.errors import BenchError, UsageError
+from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Benchmark 3D path planners for AUVs over seabed terrain.",
+)
+world_app = typer.Typer(no_args_is_help=True, help="Inspect and export worlds.")
+app.add_typer(world_app, name="world")
+
+out = Console(highlight=False)
+err = Console(stderr=True, highlight=False)
+_state: dict[str, Any] = {"plugins": []}
+
+
+def _registry():
+    from bench.plugins import build_registry, get_plugin_manager, plugin_distributions
+
+    pm = get_plugin_manager(_state["plugins"])
+    return build_registry(pm), plugin_distributions(pm), pm
+
+
+@app.callback()
+def _main(
+    plugin: Annotated[
+        list[Path] | None,
+        typer.Option("--plugin", help="Load a plugin from a .py file (repeatable). Also: $BENCH_PLUGINS."),
+    ] = None,
+) -> None:
+    _state["plugins"] = list(plugin or [])
+
+
+# -- run ----------------------------------------------------------------------------------------
+@app.command()
+def run(
+    experiment: Annotated[Path | None, typer.Argument(help="Experiment TOML file (optional).")] = None,
+    planners: Annotated[str | None, typer.Option("--planners", "-p", help="Comma-separated planner ids, e.g. aco,aco_pso,rrtstar.")] = None,
+    world: Annotated[str | None, typer.Option("--world", "-w", help="World id (default: paper).")] = None,
+    world_param: Annotated[list[str] | None, typer.Option("--world-param", help="World parameter KEY=VALUE (repeatable).")] = None,
+    planner_param: Annotated[list[str] | None, typer.Option("--planner-param", help="Planner parameter PLANNER.KEY=VALUE (repeatable).")] = None,
+    trials: Annotated[int | None, typer.Option("--trials", "-n", help="Trials per planner and world (default 6).")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Root seed; trial seeds derive from it (default 0).")] = None,
+    time_limit: Annotated[float | None, typer.Option("--time-limit", "-t", help="Seconds per trial (default 5).")] = None,
+    max_iterations: Annotated[int | None, typer.Option("--max-iterations", help="Iteration budget per trial.")] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Parallel worker processes (default: one per core).")] = None,
+    name: Annotated[str | None, typer.Option("--name", help="Name of the results folder.")] = None,
+    results_dir: Annotated[Path, typer.Option("--results-dir", help="Where run folders go.")] = Path("results"),
+    resume: Annotated[Path | None, typer.Option("--resume", help="Re-run only the missing trials of this results folder.")] = None,
+    report: Annotated[bool, typer.Option("--report", help="Write the comparison report when done.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Run planners on worlds for N seeded trials; print the Table 2-style summary."""
+    from bench.experiment import experiment_from_dict
+    from bench.harness import run_experiment
+
+    if resume is not None:
+        import json
+
+        config = resume / "config.json"
+        if not config.exists():
+            raise UsageError(f"cannot resume {resume}: no config.json there")
+        exp = experiment_from_dict(json.loads(config.read_text()))
+    else:
+        exp = load_experiment(experiment) if experiment is not None else Experiment()
+        exp = with_overrides(
+            exp,
+            planners=planners,
+            world=world,
+            world_params=parse_assignments(world_param or [], "--world-param"),
+            planner_params=parse_assignments(planner_param or [], "--planner-param"),
+            trials=trials, seed=seed, time_limit=time_limit, max_iterations=max_iterations,
+            jobs=jobs, name=name,
+        )
+    registry, plugins, _ = _registry()
+    progress = Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TextColumn("ETA"),
+        TimeRemainingColumn(), console=err, auto_refresh=False, disable=quiet,
+    )
+    state: dict[str, Any] = {}
+
+    def on_start(total: int) -> None:
+        state["task"] = progress.add_task("trials", total=total, failures=0)
+        progress.start()
+        progress.refresh()
+
+    def on_trial(row: dict[str, Any]) -> None:
+        failures = progress.tasks[0].fields["failures"] + (0 if row["success"] else 1)
+        progress.update(state["task"], advance=1, failures=failures)
+        progress.refresh()
+
+    try:
+        run_dir, trials_df = run_experiment(
+            exp, registry, results_dir, resume, on_trial, on_start, plugins
+        )
+    except KeyboardInterrupt:
+        progress.stop()
+        target = resume or _latest_run(results_dir)
+        err.print("interrupted: finished trials are saved.")
+        if target is not None:
+            err.print(f"resume with: bench run --resume {target}")
+        raise typer.Exit(130) from None
+    finally:
+        progress.stop()
+    print_tables(trials_df)
+    if report:
+        from bench.report import build_report
+
+        page = build_report([run_dir])
+        out.print(f"Report: {page}")
+    out.print(f"Results: {run_dir}", soft_wrap=True)
+
+
+def _latest_run(root: Path) -> Path | None:
+    runs = sorted(p for p in root.glob("*") if (p / "trials.jsonl").exists())
+    return runs[-1] if runs else None
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def print_tables(trials: pd.DataFrame) -> None:
+    if trials.empty:
+        out.print("no trials ran")
+        return
+    wide = tables.table2(trials)
+    summ = tables.summary(trials)
+    for world in wide.index.get_level_values(0).unique():
+        table = Table(title=f"Path length (km) on {world}: Table 2 layout", title_justify="left")
+        table.add_column("planner", style="bold")
+        for col in wide.columns:
+            table.add_column(col, justify="right", style="cyan" if col == "Average" else None)
+        for planner, row in wide.loc[world].iterrows():
+            table.add_row(planner, *[_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row])
+        out.print(table)
+        s = Table(title=f"Summary on {world}", title_justify="left")
+        for col in ("planner", "success", "mean km", "std km", "best km", "median km", "median time s", "gap to optimum"):
+            s.add_column(col, justify="left" if col == "planner" else "right")
+        for planner, r in summ.loc[world].iterrows():
+            rate = r["success_rate"]
+            colour = "green" if rate == 1 else ("yellow" if rate > 0 else "red")
+            gap = "-" if pd.isna(r["mean_gap_to_optimum"]) else f"{100 * r['mean_gap_to_optimum']:.2f}%"
+            s.add_row(
+                planner, f"[{colour}]{rate:.0%}[/{colour}]", _fmt(r["mean_km"]), _fmt(r["std_km"]),
+                _fmt(r["best_km"]), _fmt(r["median_km"]), _fmt(r["median_time_s"], 3), gap,
+            )
+        out.print(s)
+    errors = trials.loc[trials["error"].astype(str) != "", ["planner", "world", "trial", "status", "error"]]
+    for _, e in errors.head(10).iterrows():
+        err.print(f"[yellow]{e['planner']} on {e['world']}, trial {e['trial']}: {e['status']}: {e['error']}[/yellow]")
+
+
+# -- list / plugins -----------------------------------------------------------------------------
+def _params_text(cls: type, overrides: dict[str, Any]) -> str:
+    defaults = {**cls.param_defaults(), **overrides}
+    return ", ".join(f"{k}={v!r}" for k, v in defaults.items()) or "-"
+
+
+@app.command("list")
+def list_cmd() -> None:
+    """Show every planner, world and metric with its source plugin and parameters."""
+    registry, _, _ = _registry()
+    for kind, specs in (("Planners", registry.planners), ("Worlds", registry.worlds)):
+        table = Table(title=kind, title_justify="left", show_lines=False)
+        table.add_column("id", style="bold cyan")
+        table.add_column("source")
+        table.add_column("description")
+        table.add_column("parameters (defaults)")
+        for sid, spec in sorted(specs.items()):
+            try:
+                params = _params_text(spec.load(), spec.kwargs)
+            except BenchError as exc:
+                params = f"[red]{exc}[/red]"
+            table.add_row(sid, registry.sources[(kind[:-1].lower(), sid)], spec.description, params)
+        out.print(table)
+    table = Table(title="Metrics", title_justify="left")
+    for col in ("id", "source", "description", "columns"):
+        table.add_column(col, style="bold cyan" if col == "id" else None)
+    for mid, spec in sorted(registry.metrics.items()):
+        table.add_row(mid, registry.sources[("metric", mid)], spec.description, ", ".join(spec.columns))
+    out.print(table)
+
+
+@app.command()
+def plugins() -> None:
+    """Show every loaded plugin, its distribution and the hooks it implements."""
+    _, dists, pm = _registry()
+    versions = {d["plugin"]: f"{d['dist']} {d['version']}" for d in dists}
+    table = Table(title="Plugins", title_justify="left")
+    for col in ("plugin", "distribution", "hooks"):
+        table.add_column(col)
+    for name, plugin in pm.list_name_plugin():
+        hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or [])
+        table.add_row(name, versions.get(name, "built-in"), ", ".join(hooks))
+    out.print(table)
+
+
+# -- world --------------------------------------------------------------------------------------
+@world_app.command("show")
+def world_show(
+    name: Annotated[str, typer.Argument(help="World id, e.g. paper.")],
+    params: Annotated[list[str] | None, typer.Argument(help="World parameters KEY=VALUE.")] = None,
+    export: Annotated[Path | None, typer.Option("--export", help="Write the mesh (.glb, .stl, .ply, .obj).")] = None,
+    safety_radius: Annotated[float, typer.Option("--safety-radius", help="AUV safety radius (m).")] = 100.0,
+) -> None:
+    """Print a world's summary (extent, depth range, free lattice fraction, straight-line distance)."""
+    registry, _, _ = _registry()
+    factory = registry.make_world_factory(name, **parse_assignments(params or [], "world parameter"))
+    world = factory.build()
+    world.check_endpoints(safety_radius)
+    summary = world.summary(safety_radius)
+    table = Table(title=f"World {name}", title_justify="left", show_header=False)
+    table.add_column("key", style="bold")
+    table.add_column("value")
+    for key, value in summary.items():
+        table.add_row(key, _pretty(value))
+    out.print(table)
+    if export is not None:
+        if export.suffix.lower() not in (".glb", ".stl", ".ply", ".obj"):
+            raise UsageError(f"--export {export}: use a .glb, .stl, .ply or .obj file name")
+        world.all_meshes().export(export)
+        out.print(f"Mesh: {export}")
+
+
+def _pretty(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:,.3f}" if abs(value) < 10 else f"{value:,.0f}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_pretty(v) for v in value) + "]"
+    return str(value)
+
+
+# -- report / export ----------------------------------------------------------------------------
+@app.command()
+def report(
+    results: Annotated[list[Path], typer.Argument(help="One or more results folders to combine.")],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Folder for the report (default: the first results folder).")] = None,
+) -> None:
+    """Write the comparison report (HTML, Markdown, CSV, LaTeX, figures)."""
+    from bench.report import build_report
+
+    page = build_report(list(results), output)
+    out.print(f"Report: {page}")
+
+
+@app.command()
+def export(
+    results: Annotated[Path, typer.Argument(help="Results folder.")],
+    format: Annotated[str, typer.Option("--format", "-f", help="ompl-log or ompl-db.")] = "ompl-log",
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output file.")] = Path("benchmark.log"),
+) -> None:
+    """Export a run as an OMPL benchmark log or a Planner Arena database."""
+    from bench.report import export_ompl
+
+    if format not in ("ompl-log", "ompl-db"):
+        raise UsageError(f"unknown export format {format!r}; use ompl-log or ompl-db")
+    path = export_ompl(results, format, output)
+    out.print(f"Exported: {path}")
+
+
+def main() -> None:
+    """Entry point: user mistakes become one line on stderr and exit code 2, never a traceback."""
+    try:
+        app(standalone_mode=False)
+    except UsageError as exc:
+        for line in str(exc).splitlines() or [type(exc).__name__]:
+            err.print(f"error: {line}", markup=False, soft_wrap=True)
+        sys.exit(2)
+    except BenchError as exc:
+        err.print(f"error: {exc}", markup=False, soft_wrap=True)
+        sys.exit(2)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        err.print("aborted")
+        sys.exit(130)
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        sys.exit(130)
+    except Exception as exc:  # click usage errors and plugin bugs: one line, details on request
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        if os.environ.get("BENCH_DEBUG"):
+            traceback.print_exc()
+        err.print(
+            f"error: {type(exc).__name__}: {exc} (set BENCH_DEBUG=1 for the traceback)",
+            markup=False, soft_wrap=True,
+        )
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,310 @@
+"""The campaign: every selected planner on every selected world for N seeded trials.
+
+Everything that can be wrong with the configuration is found before the first trial starts.
+Every returned path is re-checked here with FCL, whatever the planner claims.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench import storage
+from bench.errors import ConfigError, UsageError
+from bench.executor import ForkExecutor, TrialOutcome, TrialTask
+from bench.experiment import Entry, Experiment
+from bench.metrics import MetricContext
+from bench.planner import Planner
+from bench.problem import Budget, Problem
+from bench.registry import Registry
+from bench.result import PlanResult
+from bench.status import PlanStatus
+from bench.world import World
+
+OPTIMUM_ID = "lattice_optimum"
+
+
+def trial_seeds(root_seed: int, trials: int) -> list[int]:
+    """Seed of trial t (1-based) depends only on (root seed, t): shared by all planners (paired)."""
+    return [
+        int(np.random.SeedSequence(root_seed, spawn_key=(t,)).generate_state(1, np.uint32)[0])
+        for t in range(1, trials + 1)
+    ]
+
+
+def run_key(world: dict, planner: dict, seed: int, budget: Budget, vehicle: dict) -> str:
+    blob = json.dumps(
+        {"world": world, "planner": planner, "seed": seed, "budget": budget.__dict__, "vehicle": vehicle},
+        sort_keys=True,
+        default=str,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass
+class PreparedWorld:
+    entry: Entry
+    world: World
+    params: dict[str, Any]
+    build_time_s: float
+    optimum_m: dict[str, float] = field(default_factory=dict)  # planner label -> optimum length
+    optimum_cache: dict[str, float] = field(default_factory=dict)  # window params -> length
+
+
+@dataclass
+class PreparedPlanner:
+    entry: Entry
+    planner: Planner
+    params: dict[str, Any]
+
+
+@dataclass
+class Campaign:
+    experiment: Experiment
+    registry: Registry
+    worlds: list[PreparedWorld]
+    planners: list[PreparedPlanner]
+    seeds: list[int]
+
+
+def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
+    """Resolve names and parameters, build every world, check start and goal: all before trials."""
+    exp.validate()
+    problems: list[str] = []
+    planners: list[PreparedPlanner] = []
+    for entry in exp.planners:
+        try:
+            planner = registry.make_planner(entry.id, **entry.params)
+            planners.append(PreparedPlanner(entry, planner, planner.get_params()))
+        except UsageError as exc:
+            problems.append(str(exc))
+    worlds: list[PreparedWorld] = []
+    for entry in exp.worlds:
+        try:
+            factory = registry.make_world_factory(entry.id, **entry.params)
+            t0 = time.perf_counter()
+            world = factory.build()
+            world.check_endpoints(exp.vehicle.safety_radius)
+            worlds.append(PreparedWorld(entry, world, factory.get_params(), time.perf_counter() - t0))
+        except UsageError as exc:
+            problems.append(f"world {entry.name!r}: {exc}")
+    unknown_metrics = [m for m in (exp.metrics or ()) if m not in registry.metrics]
+    problems += [f"unknown metric {m!r}; known: {', '.join(sorted(registry.metrics))}" for m in unknown_metrics]
+    if problems:
+        raise ConfigError(problems[0] if len(problems) == 1 else "\n".join(problems))
+    return Campaign(exp, registry, worlds, planners, trial_seeds(exp.seed, exp.trials))
+
+
+def _problem_factory(pw: PreparedWorld, exp: Experiment, seed: int) -> Callable[[], Problem]:
+    budget = Budget(exp.time_limit, exp.max_iterations)
+
+    def make() -> Problem:
+        w = pw.world
+        return Problem(w, w.start, w.goal, exp.vehicle, budget, np.random.default_rng(seed), seed)
+
+    return make
+
+
+def _sanitize(result: Any, problem: Problem) -> tuple[PlanResult, str]:
+    """Turn garbage into an ERROR result; returns (result, problem description or '')."""
+    if not isinstance(result, PlanResult):
+        return PlanResult.failure(PlanStatus.ERROR, f"planner returned {type(result).__name__}, not a PlanResult"), "bad type"
+    try:
+        status = PlanStatus(result.status)
+    except ValueError:
+        return PlanResult.failure(PlanStatus.ERROR, f"planner returned unknown status {result.status!r}"), "bad status"
+    result.status = status
+    path = result.path
+    if path is not None:
+        if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2:
+            return replace(result, status=PlanStatus.ERROR, path=None, message=f"planner returned a path of shape {path.shape}, not (N >= 2, 3)"), "shape"
+        if not np.all(np.isfinite(path)):
+            return replace(result, status=PlanStatus.ERROR, path=None, message="planner returned a path with NaN or infinite waypoints"), "nan"
+        if np.linalg.norm(path[0] - problem.start) > problem.goal_tolerance:
+            return replace(result, status=PlanStatus.ERROR, message="planner returned a path that does not start at the start"), "start"
+        if status is PlanStatus.EXACT and np.linalg.norm(path[-1] - problem.goal) > problem.goal_tolerance:
+            return replace(result, status=PlanStatus.ERROR, message="planner claims an exact solution but the path does not end at the goal"), "goal"
+    elif status in (PlanStatus.EXACT, PlanStatus.APPROXIMATE):
+        return replace(result, status=PlanStatus.ERROR, message=f"planner claims {status.value} but returned no path"), "no path"
+    return result, ""
+
+
+class Runner:
+    """Executes a prepared campaign into a results folder, trial by trial."""
+
+    def __init__(
+        self,
+        campaign: Campaign,
+        run_dir: Path,
+        on_trial: Callable[[dict[str, Any]], None] | None = None,
+        manifest_extra: dict[str, Any] | None = None,
+    ):
+        self.c = campaign
+        self.run_dir = run_dir
+        self.on_trial = on_trial or (lambda row: None)
+        self.manifest_extra = manifest_extra or {}
+        self._metric_fns = [
+            (mid, spec.load())
+            for mid, spec in campaign.registry.metrics.items()
+            if campaign.experiment.metrics is None or mid in campaign.experiment.metrics
+        ]
+
+    # -- planning the work ------------------------------------------------------------------------
+    def tasks(self, skip: set[str]) -> list[TrialTask]:
+        exp = self.c.experiment
+        budget = Budget(exp.time_limit, exp.max_iterations)
+        vehicle = exp.vehicle.to_dict()
+        hard = (exp.time_limit or 600.0) + exp.grace
+        logs = self.run_dir / "logs"
+        logs.mkdir(exist_ok=True)
+        out = []
+        for pw in self.c.worlds:
+            for pp in self.c.planners:
+                for trial, seed in enumerate(self.c.seeds, start=1):
+                    key = run_key(
+                        {"id": pw.entry.id, "params": pw.params},
+                        {"id": pp.entry.id, "params": pp.params},
+                        seed, budget, vehicle,
+                    )
+                    if key in skip:
+                        continue
+                    info = {"world": pw, "planner": pp, "trial": trial, "seed": seed, "prepare_time_s": 0.0}
+                    out.append(TrialTask(key, pp.planner, _problem_factory(pw, exp, seed), hard, logs / f"{key}.log", info))
+        return out
+
+    def prepare(self, tasks: list[TrialTask]) -> None:
+        """One-off planner preparation in the parent, shared by all its trials through fork."""
+        done: dict[tuple[int, int], float] = {}
+        for task in tasks:
+            pw, pp = task.info["world"], task.info["planner"]
+            ident = (id(pw), id(pp))
+            if ident not in done:
+                t0 = time.perf_counter()
+                if not pp.planner.capabilities.needs_fresh_process:
+                    pp.planner.prepare(task.make_problem())
+                done[ident] = time.perf_counter() - t0 + pw.build_time_s
+                self._optimum_for(pw, pp)
+            task.info["prepare_time_s"] = done[ident]
+
+    def _optimum_for(self, pw: PreparedWorld, pp: PreparedPlanner) -> None:
+        """The lattice optimum under the same window parameters, for the gap-to-optimum column."""
+        if not pp.planner.capabilities.lattice or OPTIMUM_ID not in self.c.registry.planners:
+            return
+        cls = self.c.registry.planner_spec(OPTIMUM_ID).load()
+        shared = {k: v for k, v in pp.params.items() if k in set(cls.param_names())}
+        key = json.dumps(shared, sort_keys=True, default=str)
+        cache = pw.optimum_cache
+        if key not in cache:
+            optimum = self.c.registry.make_planner(OPTIMUM_ID, **shared)
+            problem = _problem_factory(pw, self.c.experiment, 0)()
+            problem.budget = Budget(None, None)
+            result = optimum.plan(problem)
+            cache[key] = problem.cost.path_cost(result.path) if result.status is PlanStatus.EXACT else float("nan")
+        pw.optimum_m[pp.entry.name] = cache[key]
+
+    # -- running ----------------------------------------------------------------------------------
+    def run(self, tasks: list[TrialTask], n_skipped: int = 0) -> pd.DataFrame:
+        self.prepare(tasks)
+        exp = self.c.experiment
+        storage.write_json_atomic(self.run_dir / "config.json", exp.to_dict())
+        man = storage.manifest(exp.seed, self.c.seeds, self.manifest_extra.get("plugins", []))
+        man["trials_total"] = len(tasks) + n_skipped
+        storage.write_json_atomic(self.run_dir / "manifest.json", man)
+        for pw in self.c.worlds:
+            storage.save_world(self.run_dir, pw.entry.name, pw.world, pw.world.summary(exp.vehicle.safety_radius))
+        journal = storage.Journal(self.run_dir)
+        try:
+            ForkExecutor(exp.effective_jobs).run(tasks, lambda o: self._record(o, journal))
+        finally:
+            journal.close()
+            man["end_time"] = storage.now_iso()
+            storage.write_json_atomic(self.run_dir / "manifest.json", man)
+            trials = storage.finalize(self.run_dir)
+            self._drop_empty_logs()
+        return trials
+
+    def _drop_empty_logs(self) -> None:
+        for log in (self.run_dir / "logs").glob("*.log"):
+            if log.stat().st_size == 0:
+                log.unlink()
+
+    def _record(self, outcome: TrialOutcome, journal: storage.Journal) -> None:
+        task = outcome.task
+        pw: PreparedWorld = task.info["world"]
+        pp: PreparedPlanner = task.info["planner"]
+        problem = task.make_problem()
+        result, _ = _sanitize(outcome.result, problem)
+        checker = problem.checker
+        collision_free = False
+        message = result.message
+        if result.path is not None:
+            collision_free, bad = checker.validate_path(result.path, self.c.experiment.validation_resolution)
+            if not collision_free:
+                message = (message + "; " if message else "") + f"path collides (segment {bad})"
+        row: dict[str, Any] = {
+            "run_key": task.key,
+            "planner": pp.entry.name,
+            "planner_id": pp.entry.id,
+            "planner_params": json.dumps(pp.params, sort_keys=True, default=str),
+            "world": pw.entry.name,
+            "world_id": pw.entry.id,
+            "world_params": json.dumps(pw.params, sort_keys=True, default=str),
+            "trial": task.info["trial"],
+            "seed": task.info["seed"],
+            "status": result.status.value,
+            "success": bool(result.status is PlanStatus.EXACT and collision_free),
+            "collision_free": bool(collision_free),
+            "cpu_time_s": outcome.cpu_time_s,
+            "wall_time_s": outcome.wall_time_s,
+            "prepare_time_s": task.info["prepare_time_s"] + float(result.stats.get("compile_time_s", 0.0)),
+            "lattice_planner": bool(pp.planner.capabilities.lattice),
+            "iterations": float(result.stats.get("iterations", float("nan"))),
+        }
+        ctx = MetricContext(problem, result, collision_free)
+        for mid, fn in self._metric_fns:
+            try:
+                row.update(fn(ctx))
+            except Exception as exc:  # a broken metric plugin must not lose the trial
+                message = (message + "; " if message else "") + f"metric {mid!r} failed: {exc}"
+        optimum = pw.optimum_m.get(pp.entry.name, float("nan"))
+        length = row.get("path_length_m", float("nan"))
+        row["optimum_length_m"] = optimum
+        row["gap_to_optimum"] = length / optimum - 1.0 if row["success"] and optimum > 0 else float("nan")
+        row["error"] = message
+        journal.append(row, result.path, result.progress)
+        self.on_trial(row)
+
+
+def completed_keys(run_dir: Path) -> set[str]:
+    return {r["row"]["run_key"] for r in storage.read_journal(run_dir)}
+
+
+def run_experiment(
+    exp: Experiment,
+    registry: Registry,
+    results_root: Path = Path("results"),
+    resume: Path | None = None,
+    on_trial: Callable[[dict[str, Any]], None] | None = None,
+    on_start: Callable[[int], None] | None = None,
+    plugins: list[dict[str, str]] | None = None,
+) -> tuple[Path, pd.DataFrame]:
+    campaign = prepare_campaign(exp, registry)
+    if resume is not None:
+        if not (resume / storage.JOURNAL).exists():
+            raise UsageError(f"nothing to resume in {resume} (no {storage.JOURNAL})")
+        run_dir, skip = resume, completed_keys(resume)
+    else:
+        run_dir, skip = storage.new_run_dir(results_root, exp.name), set()
+    runner = Runner(campaign, run_dir, on_trial, {"plugins": plugins or []})
+    tasks = runner.tasks(skip)
+    if on_start is not None:
+        on_start(len(tasks))
+    return run_dir, runner.run(tasks, len(skip))

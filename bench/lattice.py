@@ -1,0 +1,161 @@
+"""The paper's lattice (Eq. 1-2): nodes at origin + (i, j, k) * lambda, planes P_i along x.
+
+Node and edge feasibility are computed once per world and safety radius, vectorised, and cached:
+every lattice planner shares them, and their cost is reported as preparation, not planning.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from bench.collision import CollisionChecker
+    from bench.world import World
+
+
+def window_half_widths(
+    spacing: np.ndarray, lx: float, yaw_deg: float, pitch_deg: float
+) -> tuple[int, int]:
+    """Half-widths of the selection domain, Eq. (4)-(6), rounded up to whole cells.
+
+    `lx` is the forward visual distance in plane spacings. The paper writes L_y with the pitch
+    angle and L_z with the yaw angle; we use yaw for the lateral (y) and pitch for the vertical (z)
+    extent, which is what the vehicle's motion means (equal at Table 1's 22 degrees).
+    """
+    reach = lx * float(spacing[0])
+    ly = 2.0 * reach * math.sin(math.radians(abs(yaw_deg)))
+    lz = 2.0 * reach * math.sin(math.radians(abs(pitch_deg)))
+    wy = math.ceil(ly / (2.0 * float(spacing[1])) - 1e-9)
+    wz = math.ceil(lz / (2.0 * float(spacing[2])) - 1e-9)
+    return max(wy, 0), max(wz, 0)
+
+
+class Lattice:
+    def __init__(self, world: World, checker: CollisionChecker):
+        self.world = world
+        self.checker = checker
+        self.origin = world.bounds[0].copy()
+        self.spacing = world.lattice_spacing.copy()
+        extent = world.bounds[1] - world.bounds[0]
+        counts = np.floor(extent / self.spacing + 1e-9).astype(int) + 1
+        self.shape: tuple[int, int, int] = (int(counts[0]), int(counts[1]), int(counts[2]))
+        self.prepare_stats: dict[str, float] = {}
+        self._forward: dict[tuple[int, int], np.ndarray] = {}
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.prod(self.shape))
+
+    def positions(self, idx: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(idx, dtype=float) * self.spacing
+
+    def nearest_index(self, point: np.ndarray) -> np.ndarray:
+        idx = np.rint((np.asarray(point, dtype=float) - self.origin) / self.spacing).astype(int)
+        return np.clip(idx, 0, np.array(self.shape) - 1)
+
+    def is_node(self, point: np.ndarray, tol: float = 1e-6) -> bool:
+        point = np.asarray(point, dtype=float)
+        return bool(np.all(np.abs(self.positions(self.nearest_index(point)) - point) <= tol))
+
+    def all_positions(self) -> np.ndarray:
+        """(nx, ny, nz, 3) node positions."""
+        grids = np.meshgrid(*(np.arange(n) for n in self.shape), indexing="ij")
+        return self.positions(np.stack(grids, axis=-1))
+
+    @cached_property
+    def node_free(self) -> np.ndarray:
+        t0 = time.perf_counter()
+        free = self.checker.points_free(self.all_positions().reshape(-1, 3)).reshape(self.shape)
+        self.prepare_stats["node_free_s"] = time.perf_counter() - t0
+        return free
+
+    def forward_edge_free(self, wy: int, wz: int) -> np.ndarray:
+        """[i, j, k, dj + wy, dk + wz]: edge (i, j, k) -> (i+1, j+dj, k+dk) exists and is free."""
+        key = (int(wy), int(wz))
+        if key in self._forward:
+            return self._forward[key]
+        node_free = self.node_free
+        t0 = time.perf_counter()
+        nx, ny, nz = self.shape
+        out = np.zeros((max(nx - 1, 0), ny, nz, 2 * key[0] + 1, 2 * key[1] + 1), dtype=bool)
+        z_nodes = self.origin[2] + np.arange(nz) * self.spacing[2]
+        r = self.checker.radius
+        for dj in range(-key[0], key[0] + 1):
+            ceiling = self._strip_max(dj)  # (nx-1, ny): seabed upper bound under the edge
+            j_src = np.arange(max(0, -dj), min(ny, ny - dj))
+            for dk in range(-key[1], key[1] + 1):
+                k_src = np.arange(max(0, -dk), min(nz, nz - dk))
+                if len(j_src) == 0 or len(k_src) == 0:
+                    continue
+                both = (
+                    node_free[:-1][:, j_src][:, :, k_src]
+                    & node_free[1:][:, j_src + dj][:, :, k_src + dk]
+                )
+                zlow = np.minimum(z_nodes[k_src], z_nodes[k_src + dk])
+                clear = zlow[None, None, :] - r > ceiling[:, j_src, None]
+                block = both & clear
+                unsure = np.argwhere(both & ~clear)
+                if len(unsure):
+                    src = np.column_stack(
+                        [unsure[:, 0], j_src[unsure[:, 1]], k_src[unsure[:, 2]]]
+                    )
+                    dst = src + np.array([1, dj, dk])
+                    free = self.checker.segments_free(self.positions(src), self.positions(dst))
+                    block[unsure[free, 0], unsure[free, 1], unsure[free, 2]] = True
+                if self.checker.has_obstacles:
+                    cleared = np.argwhere(both & clear)
+                    src = np.column_stack(
+                        [cleared[:, 0], j_src[cleared[:, 1]], k_src[cleared[:, 2]]]
+                    )
+                    dst = src + np.array([1, dj, dk])
+                    ok = self.checker.segments_free(self.positions(src), self.positions(dst))
+                    block[cleared[~ok, 0], cleared[~ok, 1], cleared[~ok, 2]] = False
+                out[:, j_src[:, None], k_src[None, :], dj + key[0], dk + key[1]] = block
+        self.prepare_stats[f"forward_edges_{key[0]}_{key[1]}_s"] = time.perf_counter() - t0
+        self._forward[key] = out
+        return out
+
+    def _strip_max(self, dj: int) -> np.ndarray:
+        """Upper bound of the seabed under every edge (i, j) -> (i+1, j+dj), inflated by r.
+
+        Shape (nx-1, ny); entries whose target row is off the lattice are +inf.
+        """
+        hf = self.checker.heightfield
+        r = self.checker.radius
+        nx, ny, _ = self.shape
+        xs = self.origin[0] + np.arange(nx) * self.spacing[0]
+        ys = self.origin[1] + np.arange(ny) * self.spacing[1]
+        cells = hf.cell_max
+        c0, _ = hf.cell_index(xs[:-1] - r, np.zeros(nx - 1))
+        c1, _ = hf.cell_index(xs[1:] + r, np.zeros(nx - 1))
+        col_max = np.stack([cells[:, a : b + 1].max(axis=1) for a, b in zip(c0, c1, strict=True)])
+        out = np.full((nx - 1, ny), np.inf)
+        j = np.arange(ny)
+        valid = (j + dj >= 0) & (j + dj < ny)
+        y_lo = np.minimum(ys[j[valid]], ys[j[valid] + dj]) - r
+        y_hi = np.maximum(ys[j[valid]], ys[j[valid] + dj]) + r
+        _, r0 = hf.cell_index(np.zeros(valid.sum()), y_lo)
+        _, r1 = hf.cell_index(np.zeros(valid.sum()), y_hi)
+        for col, (a, b) in zip(np.flatnonzero(valid), zip(r0, r1, strict=True), strict=True):
+            out[:, col] = col_max[:, a : b + 1].max(axis=1)
+        return out
+
+    def edges_free(self, a_idx: np.ndarray, b_idx: np.ndarray) -> np.ndarray:
+        """Both nodes exist and are free and the swept sphere between them is free."""
+        a_idx = np.atleast_2d(np.asarray(a_idx, dtype=int))
+        b_idx = np.atleast_2d(np.asarray(b_idx, dtype=int))
+        shape = np.array(self.shape)
+        inside = np.all((a_idx >= 0) & (a_idx < shape) & (b_idx >= 0) & (b_idx < shape), axis=1)
+        out = np.zeros(len(a_idx), dtype=bool)
+        cand = np.flatnonzero(inside)
+        a, b = a_idx[cand], b_idx[cand]
+        nf = self.node_free
+        ok = nf[a[:, 0], a[:, 1], a[:, 2]] & nf[b[:, 0], b[:, 1], b[:, 2]]
+        cand, a, b = cand[ok], a[ok], b[ok]
+        out[cand] = self.checker.segments_free(self.positions(a), self.positions(b))
+        return out

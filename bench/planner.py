@@ -1,0 +1,45 @@
+"""The planner contract: parameters in the constructor, a Problem in, a PlanResult out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from bench.params import Parameterized
+from bench.problem import Problem
+from bench.result import PlanResult
+from bench.termination import TerminationCondition, timed
+
+
+@dataclass(frozen=True)
+class PlannerCapabilities:
+    """What the harness may assume (OMPL's PlannerSpecs, typed)."""
+
+    optimizing: bool = True
+    anytime: bool = False  # improves with more time: records best cost against time
+    lattice: bool = False  # plans on the world's lattice: gap to the lattice optimum is reported
+    deterministic_given_seed: bool = True  # same seed and iteration budget -> same path
+    needs_fresh_process: bool = False  # e.g. OMPL: its RNG can be seeded once per process
+
+
+class Planner(Parameterized):
+    """Base class of planner plugins.
+
+    `prepare` does the one-off work that depends only on the world and the parameters (it is timed
+    apart from planning and may be shared by trials); `solve` plans and must poll `ptc`.
+    """
+
+    capabilities: ClassVar[PlannerCapabilities] = PlannerCapabilities()
+
+    def prepare(self, problem: Problem) -> None:
+        """Optional one-off preparation (lattice edges, compilation); results may be cached."""
+
+    def solve(self, problem: Problem, ptc: TerminationCondition) -> PlanResult:
+        raise NotImplementedError
+
+    def plan(self, problem: Problem, time_limit: float | None = None) -> PlanResult:
+        """Convenience: prepare and solve with the problem's budget or a time limit."""
+        self.validate_params()
+        self.prepare(problem)
+        ptc = timed(time_limit) if time_limit is not None else problem.termination()
+        return self.solve(problem, ptc)

@@ -1,0 +1,116 @@
+"""Plugin discovery: built-ins, the `seabench` entry-point group, and one-off plugin files."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+from types import ModuleType
+
+import pluggy
+
+from bench import hookspecs
+from bench.errors import PluginError, RegistrationError
+from bench.registry import Registry
+
+ENTRY_POINT_GROUP = "seabench"
+PLUGINS_ENV = "BENCH_PLUGINS"  # os.pathsep-separated list of plugin .py files
+DISABLE_AUTOLOAD_ENV = "BENCH_DISABLE_PLUGIN_AUTOLOAD"
+
+DEFAULT_PLUGINS: tuple[str, ...] = (
+    "bench.metrics",
+    "planners.ompl_planners",
+    "planners.aco",
+    "planners.lattice_optimum",
+    "planners.grid_search",
+    "worlds.paper",
+    "worlds.procedural",
+    "worlds.grid",
+    "worlds.mesh",
+)
+
+
+def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = ()) -> pluggy.PluginManager:
+    """Build a fresh manager: built-ins, then entry points, then plugin files (flag and env)."""
+    pm = pluggy.PluginManager("seabench")
+    pm.add_hookspecs(hookspecs)
+    for name in DEFAULT_PLUGINS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a built-in not written yet in this checkout
+                continue
+            raise
+        pm.register(module, name)
+    if not os.environ.get(DISABLE_AUTOLOAD_ENV):
+        try:
+            pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+        except Exception as exc:  # a broken third-party package must not hide the built-ins
+            raise PluginError(f"loading entry-point plugins failed: {exc}") from exc
+    env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    for path in [*env_files, *plugin_files]:
+        module = load_plugin_file(path)
+        if pm.is_registered(module) or pm.has_plugin(module.__name__):
+            continue
+        pm.register(module, module.__name__)
+    pm.check_pending()
+    return pm
+
+
+def load_plugin_file(path: str | os.PathLike) -> ModuleType:
+    file = Path(path)
+    if not file.is_file():
+        raise PluginError(f"plugin file not found: {file}")
+    name = f"bench_plugin_{file.stem}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, file)
+    if spec is None or spec.loader is None:
+        raise PluginError(f"not a Python plugin file: {file}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:
+        del sys.modules[name]
+        raise PluginError(f"plugin file {file} failed to import: {type(exc).__name__}: {exc}") from exc
+    return module
+
+
+def build_registry(pm: pluggy.PluginManager) -> Registry:
+    """Collect every plugin's declarations; a duplicate id is a `RegistrationError`."""
+    registry = Registry()
+    hooks = (
+        ("bench_register_planners", "planners"),
+        ("bench_register_worlds", "worlds"),
+        ("bench_register_metrics", "metrics"),
+    )
+    for hook_name, _ in hooks:
+        caller = getattr(pm.hook, hook_name)
+        for impl in reversed(caller.get_hookimpls()):  # registration order
+            source = pm.get_name(impl.plugin) or repr(impl.plugin)
+            try:
+                specs = impl.function()
+            except Exception as exc:
+                raise PluginError(f"plugin {source!r} failed in {hook_name}: {exc}") from exc
+            if specs is None:
+                continue
+            if not isinstance(specs, (list, tuple)):
+                raise RegistrationError(f"plugin {source!r}: {hook_name} must return a list")
+            for spec in specs:
+                registry.add(spec, source)
+    return registry
+
+
+def load_registry(plugin_files: Iterable[str | os.PathLike] = ()) -> Registry:
+    return build_registry(get_plugin_manager(plugin_files))
+
+
+def plugin_distributions(pm: pluggy.PluginManager) -> list[dict[str, str]]:
+    return [
+        {"plugin": pm.get_name(plugin) or "", "dist": dist.metadata["name"], "version": dist.version}
+        for plugin, dist in pm.list_plugin_distributions()
+    ]

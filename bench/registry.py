@@ -1,0 +1,143 @@
+"""Declarations of planners, worlds and metrics, and the registry that makes them by id.
+
+After Gymnasium: a spec (id, lazy "module:Attr" entry point, default kwargs) is separate from
+construction, and `make_*` merges keyword overrides and says "did you mean" for typos.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from bench.errors import (
+    ParameterError,
+    PluginError,
+    RegistrationError,
+    UnknownMetric,
+    UnknownPlanner,
+    UnknownWorld,
+)
+
+
+def _resolve(entry_point: str | Callable[..., Any]) -> Any:
+    if not isinstance(entry_point, str):
+        return entry_point
+    module_name, _, attr = entry_point.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+        return getattr(module, attr) if attr else module
+    except (ImportError, AttributeError) as exc:
+        raise PluginError(f"cannot load {entry_point!r}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    id: str
+    entry_point: str | type  # "module:Class" (imported lazily) or the class itself
+    kwargs: dict[str, Any] = field(default_factory=dict)  # defaults on top of the class's
+    description: str = ""
+
+    def load(self) -> type:
+        return _resolve(self.entry_point)
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    id: str
+    entry_point: str | type
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+    def load(self) -> type:
+        return _resolve(self.entry_point)
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    """A per-trial metric: `fn(context) -> {column: value}` (see `bench.metrics.MetricContext`)."""
+
+    id: str
+    fn: str | Callable[..., dict[str, Any]]
+    description: str = ""
+    columns: tuple[str, ...] = ()
+
+    def load(self) -> Callable[..., dict[str, Any]]:
+        return _resolve(self.fn)
+
+
+@dataclass
+class Registry:
+    """All declarations of one plugin-manager session, with the plugin each came from."""
+
+    planners: dict[str, PlannerSpec] = field(default_factory=dict)
+    worlds: dict[str, WorldSpec] = field(default_factory=dict)
+    metrics: dict[str, MetricSpec] = field(default_factory=dict)
+    sources: dict[tuple[str, str], str] = field(default_factory=dict)  # (kind, id) -> plugin
+
+    def add(self, spec: PlannerSpec | WorldSpec | MetricSpec, source: str) -> None:
+        kind, table = self._table_for(spec)
+        if not isinstance(spec.id, str) or not spec.id.isidentifier():
+            raise RegistrationError(f"plugin {source!r}: {kind} id {spec.id!r} is not a valid name")
+        if spec.id in table:
+            other = self.sources[(kind, spec.id)]
+            raise RegistrationError(
+                f"{kind} id {spec.id!r} is registered twice: by {other!r} and by {source!r}"
+            )
+        table[spec.id] = spec
+        self.sources[(kind, spec.id)] = source
+
+    def _table_for(self, spec: Any) -> tuple[str, dict[str, Any]]:
+        if isinstance(spec, PlannerSpec):
+            return "planner", self.planners
+        if isinstance(spec, WorldSpec):
+            return "world", self.worlds
+        if isinstance(spec, MetricSpec):
+            return "metric", self.metrics
+        raise RegistrationError(f"not a PlannerSpec, WorldSpec or MetricSpec: {spec!r}")
+
+    def planner_spec(self, planner_id: str) -> PlannerSpec:
+        if planner_id not in self.planners:
+            raise UnknownPlanner(planner_id, self.planners)
+        return self.planners[planner_id]
+
+    def world_spec(self, world_id: str) -> WorldSpec:
+        if world_id not in self.worlds:
+            raise UnknownWorld(world_id, self.worlds)
+        return self.worlds[world_id]
+
+    def metric_spec(self, metric_id: str) -> MetricSpec:
+        if metric_id not in self.metrics:
+            raise UnknownMetric(metric_id, self.metrics)
+        return self.metrics[metric_id]
+
+    def make_planner(self, planner_id: str, **overrides: Any) -> Any:
+        spec = self.planner_spec(planner_id)
+        obj = _construct(spec.load(), "planner", planner_id, spec.kwargs, overrides)
+        obj.spec = spec
+        return obj
+
+    def make_world_factory(self, world_id: str, **overrides: Any) -> Any:
+        spec = self.world_spec(world_id)
+        obj = _construct(spec.load(), "world", world_id, spec.kwargs, overrides)
+        obj.spec = spec
+        return obj
+
+
+def _construct(cls: type, kind: str, name: str, defaults: dict, overrides: dict) -> Any:
+    kwargs = copy.deepcopy(defaults)
+    kwargs.update(overrides)
+    valid = set(cls.param_names())
+    unknown = sorted(set(kwargs) - valid)
+    if unknown:
+        raise ParameterError(
+            f"{kind} {name!r} has no parameter {unknown[0]!r}; it takes: {', '.join(sorted(valid)) or 'none'}"
+        )
+    try:
+        obj = cls(**kwargs)
+    except TypeError as exc:
+        raise ParameterError(f"{kind} {name!r} with {kwargs}: {exc}") from exc
+    obj.validate_params()
+    return obj

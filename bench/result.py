@@ -1,0 +1,52 @@
+"""What a planner hands back: a path and a status, plus optional progress samples."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.status import PlanStatus
+
+PROGRESS_COLUMNS = ["iteration", "time_s", "best_cost"]
+
+
+class ProgressRecorder:
+    """Collects (iteration, elapsed time, best cost) samples; cheap enough for every iteration."""
+
+    def __init__(self) -> None:
+        self._t0 = time.perf_counter()
+        self._rows: list[tuple[float, float, float]] = []
+
+    def restart_clock(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def record(self, best_cost: float, iteration: int | None = None) -> None:
+        it = float("nan") if iteration is None else float(iteration)
+        self._rows.append((it, time.perf_counter() - self._t0, float(best_cost)))
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self._rows, columns=PROGRESS_COLUMNS)
+
+
+@dataclass
+class PlanResult:
+    """Waypoints in metres (start and goal included), a status and optional diagnostics."""
+
+    status: PlanStatus
+    path: np.ndarray | None = None  # (N, 3)
+    cost: float | None = None
+    progress: pd.DataFrame | None = None  # columns PROGRESS_COLUMNS
+    stats: dict[str, Any] = field(default_factory=dict)  # planner-specific numbers
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        if self.path is not None:
+            self.path = np.asarray(self.path, dtype=float)
+
+    @classmethod
+    def failure(cls, status: PlanStatus, message: str, **stats: Any) -> PlanResult:
+        return cls(status=status, message=message, stats=dict(stats))

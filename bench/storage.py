@@ -1,0 +1,203 @@
+"""The results folder: an append-only journal written trial by trial, tables derived from it.
+
+A trial is on disk (flushed and fsynced) as soon as it ends, so killing `bench run` loses at most
+the trials in flight; `finalize` turns the journal into Parquet/CSV and can run again at any time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.errors import UsageError
+from bench.world import World
+
+JOURNAL = "trials.jsonl"
+PATH_COLUMNS = ["run_key", "planner", "world", "trial", "seq", "x", "y", "z"]
+PROGRESS_COLUMNS = ["run_key", "planner", "world", "trial", "iteration", "time_s", "best_cost"]
+_PACKAGES = ("seabench", "numpy", "ompl", "python-fcl", "trimesh", "pandas", "pluggy", "scipy", "pyarrow")
+
+
+def now_iso() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def new_run_dir(root: Path, name: str) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    safe = "".join(c if c.isalnum() or c in "-_" else "-" for c in name) or "run"
+    path = root / f"{stamp}-{safe}"
+    n = 1
+    while path.exists():
+        n += 1
+        path = root / f"{stamp}-{safe}-{n}"
+    path.mkdir(parents=True)
+    return path
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_jsonable))
+    os.replace(tmp, path)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def _clean(value: Any) -> Any:
+    value = _jsonable(value) if isinstance(value, (np.generic, np.ndarray)) else value
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class Journal:
+    def __init__(self, run_dir: Path):
+        self.path = run_dir / JOURNAL
+        self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (lives for the run)
+
+    def append(self, row: dict[str, Any], path: np.ndarray | None, progress: pd.DataFrame | None) -> None:
+        record = {
+            "row": {k: _clean(v) for k, v in row.items()},
+            "path": None if path is None else np.asarray(path, float).tolist(),
+            "progress": None
+            if progress is None or progress.empty
+            else {c: [_clean(v) for v in progress[c].tolist()] for c in progress.columns},
+        }
+        self._fh.write(json.dumps(record, default=_jsonable) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+def read_journal(run_dir: Path) -> list[dict[str, Any]]:
+    """Every complete record; a torn last line (killed mid-write) is ignored."""
+    path = run_dir / JOURNAL
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return records
+
+
+def finalize(run_dir: Path) -> pd.DataFrame:
+    """Write trials/paths/progress tables from the journal (last record per run key wins)."""
+    records = {r["row"]["run_key"]: r for r in read_journal(run_dir)}
+    order = sorted(records.values(), key=lambda r: (r["row"]["world"], r["row"]["planner"], r["row"]["trial"]))
+    trials = pd.DataFrame([r["row"] for r in order])
+    path_rows, progress_rows = [], []
+    for r in order:
+        row = r["row"]
+        ident = [row["run_key"], row["planner"], row["world"], row["trial"]]
+        for seq, (x, y, z) in enumerate(r["path"] or []):
+            path_rows.append([*ident, seq, x, y, z])
+        prog = r["progress"]
+        if prog:
+            for it, t, c in zip(prog["iteration"], prog["time_s"], prog["best_cost"], strict=True):
+                progress_rows.append([*ident, it, t, c])
+    paths = pd.DataFrame(path_rows, columns=PATH_COLUMNS)
+    progress = pd.DataFrame(progress_rows, columns=PROGRESS_COLUMNS).astype(
+        {"iteration": float, "time_s": float, "best_cost": float}
+    )
+    if not trials.empty:
+        _write_table(trials, run_dir / "trials.parquet")
+        tmp = run_dir / "trials.csv.tmp"
+        trials.to_csv(tmp, index=False)
+        os.replace(tmp, run_dir / "trials.csv")
+    _write_table(paths, run_dir / "paths.parquet")
+    _write_table(progress, run_dir / "progress.parquet")
+    return trials
+
+
+def _write_table(frame: pd.DataFrame, path: Path) -> None:
+    tmp = path.with_suffix(".parquet.tmp")
+    frame.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any]) -> None:
+    folder = run_dir / "worlds"
+    folder.mkdir(exist_ok=True)
+    hf = world.heightfield
+    np.savez_compressed(
+        folder / f"{label}.npz",
+        x=hf.x, y=hf.y, z=hf.z, bounds=world.bounds, start=world.start, goal=world.goal,
+        lattice_spacing=world.lattice_spacing,
+    )
+    write_json_atomic(folder / f"{label}.json", summary)
+
+
+def load_trials(run_dir: Path) -> pd.DataFrame:
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise UsageError(f"results folder not found: {run_dir}")
+    table = run_dir / "trials.parquet"
+    if table.exists():
+        return pd.read_parquet(table)
+    if (run_dir / JOURNAL).exists():
+        return finalize(run_dir)
+    raise UsageError(f"{run_dir} holds no trials (no trials.parquet or {JOURNAL})")
+
+
+def manifest(root_seed: int, trial_seeds: list[int], plugins: list[dict[str, str]]) -> dict[str, Any]:
+    versions = {}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "packages": versions,
+        "plugins": plugins,
+        "git_commit": _git_commit(),
+        "host": platform.node(),
+        "cpu": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "root_seed": root_seed,
+        "trial_seeds": trial_seeds,
+        "start_time": now_iso(),
+        "end_time": None,
+    }
+
+
+def _git_commit() -> str | None:
+    here = Path(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
