@@ -36,6 +36,8 @@ world_app = typer.Typer(no_args_is_help=True, help="Inspect and export worlds.")
 app.add_typer(world_app, name="world")
 
 out = Console(highlight=False)
+if not out.is_terminal and "COLUMNS" not in os.environ:
+    out = Console(highlight=False, width=160)  # logs and pipes: no wrapped tables
 err = Console(stderr=True, highlight=False)
 _state: dict[str, Any] = {"plugins": []}
 
@@ -157,7 +159,7 @@ def print_tables(trials: pd.DataFrame) -> None:
     summ = tables.summary(trials)
     for world in wide.index.get_level_values(0).unique():
         table = Table(title=f"Path length (km) on {world}: Table 2 layout", title_justify="left")
-        table.add_column("planner", style="bold")
+        table.add_column("planner", style="bold", no_wrap=True)
         for col in wide.columns:
             table.add_column(col, justify="right", style="cyan" if col == "Average" else None)
         for planner, row in wide.loc[world].iterrows():
@@ -165,7 +167,7 @@ def print_tables(trials: pd.DataFrame) -> None:
         out.print(table)
         s = Table(title=f"Summary on {world}", title_justify="left")
         for col in ("planner", "success", "mean km", "std km", "best km", "median km", "median time s", "gap to optimum"):
-            s.add_column(col, justify="left" if col == "planner" else "right")
+            s.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
         for planner, r in summ.loc[world].iterrows():
             rate = r["success_rate"]
             colour = "green" if rate == 1 else ("yellow" if rate > 0 else "red")

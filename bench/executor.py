@@ -7,6 +7,7 @@ process) starts clean, a segfault or a hang costs one trial, and the parent's pr
 
 from __future__ import annotations
 
+import faulthandler
 import io
 import multiprocessing as mp
 import os
@@ -55,6 +56,8 @@ def _worker(conn: Connection, task: TrialTask) -> None:
     # fresh stream objects: a lock held by a parent thread at fork time must not block us
     sys.stdout = io.TextIOWrapper(os.fdopen(1, "wb", closefd=False), line_buffering=True)
     sys.stderr = io.TextIOWrapper(os.fdopen(2, "wb", closefd=False), line_buffering=True)
+    if faulthandler.is_enabled():  # crash tracebacks go to the trial's log, not the terminal
+        faulthandler.enable(file=sys.stderr)
     try:
         problem = task.make_problem()
         ptc = problem.termination()

@@ -83,6 +83,7 @@ def load_plugin_file(path: str | os.PathLike) -> ModuleType:
 def build_registry(pm: pluggy.PluginManager) -> Registry:
     """Collect every plugin's declarations; a duplicate id is a `RegistrationError`."""
     registry = Registry()
+    dists = {id(plugin): f"{dist.metadata['name']} {dist.version}" for plugin, dist in pm.list_plugin_distributions()}
     hooks = (
         ("bench_register_planners", "planners"),
         ("bench_register_worlds", "worlds"),
@@ -91,7 +92,7 @@ def build_registry(pm: pluggy.PluginManager) -> Registry:
     for hook_name, _ in hooks:
         caller = getattr(pm.hook, hook_name)
         for impl in reversed(caller.get_hookimpls()):  # registration order
-            source = pm.get_name(impl.plugin) or repr(impl.plugin)
+            source = dists.get(id(impl.plugin)) or pm.get_name(impl.plugin) or repr(impl.plugin)
             try:
                 specs = impl.function()
             except Exception as exc:

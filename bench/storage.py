@@ -68,7 +68,10 @@ def _clean(value: Any) -> Any:
 class Journal:
     def __init__(self, run_dir: Path):
         self.path = run_dir / JOURNAL
+        torn = self.path.exists() and self.path.stat().st_size > 0 and not self.path.read_bytes().endswith(b"\n")
         self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (lives for the run)
+        if torn:  # a record cut short by a kill: end it so the next one starts on its own line
+            self._fh.write("\n")
 
     def append(self, row: dict[str, Any], path: np.ndarray | None, progress: pd.DataFrame | None) -> None:
         record = {

@@ -1,0 +1,159 @@
+"""`build_report`: tables, figures, an offline HTML page and a Markdown twin from results folders."""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import plotly.offline
+
+from bench.report import figures, interactive, tables
+from bench.report.data import Results, load_results
+from bench.report.stats import compare, summarise
+
+METHODS = (
+    "A trial succeeds when its status is `exact` and the harness's independent FCL check found the "
+    "path collision-free; lengths and their statistics use successful trials only, and every "
+    "table shows how many trials failed and why. Success rates carry a 95% Wilson score interval; "
+    "the mean length carries a 95% percentile bootstrap interval (5000 resamples, fixed seed). "
+    "Pairwise tests compare path lengths of two planners on one world: Wilcoxon signed-rank, "
+    "paired on the trial seed, when both planners ran the same seeds, otherwise Mann-Whitney U; "
+    "both two-sided. A failed trial counts as a length worse than any success (tied with other "
+    "failures), so failures weigh against a planner instead of being dropped. p-values are "
+    "Holm-corrected over the pairs of each world. A12 (Vargha-Delaney) is the probability that "
+    "A's path is shorter than B's (ties count half): 0.5 is no effect, and 0.56 / 0.64 / 0.71 mark "
+    "small / medium / large effects; Cliff's delta = 2 A12 - 1. The gap to the lattice optimum is "
+    "mean length / shortest `lattice_optimum` length - 1 on the same world: it is the optimum over "
+    "the paper's lattice and window, so a planner that leaves the lattice can show a negative gap. "
+    "Progress curves count every trial of a planner, an unsolved one as +inf, so the median "
+    "appears once half of the trials have a solution."
+)
+
+
+def slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def _provenance(results: Results) -> pd.DataFrame:
+    """One row per results folder: the manifest's scalar facts and the run's budget."""
+    rows = []
+    for src in results.sources:
+        row: dict[str, Any] = {"folder": str(src.path)}
+        for key, value in src.manifest.items():
+            if isinstance(value, (str, int, float, bool)) or value is None:
+                row[key] = value
+            elif isinstance(value, list):
+                row[key] = f"{len(value)} values"
+            else:
+                row[key] = json.dumps(value, sort_keys=True)[:200]
+        for key in ("trials", "seed", "budget", "budgets", "vehicle"):
+            if key in src.config:
+                row[f"config.{key}"] = json.dumps(src.config[key], sort_keys=True)
+        rows.append(row)
+    frame = pd.DataFrame(rows).fillna("")
+    return frame.astype(str).set_index("folder")
+
+
+class _Page:
+    """Collects HTML and Markdown side by side so that both say the same thing."""
+
+    def __init__(self) -> None:
+        self.html: list[str] = []
+        self.md: list[str] = []
+
+    def heading(self, level: int, text: str, anchor: str = "") -> None:
+        ident = f' id="{html.escape(anchor)}"' if anchor else ""
+        self.html.append(f"<h{level}{ident}>{html.escape(text)}</h{level}>")
+        self.md.append(f"{'#' * level} {text}\n")
+
+    def para(self, text: str) -> None:
+        body = re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+        self.html.append(f"<p>{body}</p>")
+        self.md.append(text + "\n")
+
+    def table(self, frame: pd.DataFrame, table_id: str, caption: str) -> None:
+        self.html.append(f"<figure><figcaption>{html.escape(caption)}</figcaption>"
+                         f"{tables.to_html(frame, table_id)}</figure>")
+        self.md.append(f"**{caption}**\n\n{tables.to_markdown(frame)}")
+
+
+def _world_section(page: _Page, results: Results, world: str, out: Path,
+                   summary: pd.DataFrame, pairs: pd.DataFrame) -> None:
+    name = slug(world)
+    page.heading(2, f"World {world}", f"world-{name}")
+    numeric = tables.table2(results.trials, world)
+    shown = tables.table2_display(results.trials, world)
+    caption = (f"Table 2 on {world}: path length (km) per trial; a failed trial shows its status, "
+               "and Average is over successful trials")
+    tables.write_table(numeric, shown, out / "tables" / f"table2_{name}", caption)
+    page.table(shown, f"table2-{name}", caption)
+    page.table(tables.summary_display(summary[summary["world"] == world]), f"summary-{name}",
+               f"Summary on {world}")
+    world_pairs = pairs[pairs["world"] == world] if not pairs.empty else pairs
+    if not world_pairs.empty:
+        page.table(tables.pairwise_display(world_pairs), f"pairwise-{name}",
+                   f"Pairwise comparison of path length on {world} (Holm-corrected)")
+    pngs = figures.write_figures(results, world, out / "figures", name)
+    for key, fig in interactive.world_figures(results, world).items():
+        div = fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"fig-{key}-{name}",
+                          config={"displaylogo": False, "responsive": True})
+        page.html.append(f'<div class="figure">{div}</div>')
+        if key in pngs:
+            rel = pngs[key].relative_to(out).as_posix()
+            page.md.append(f"![{key} on {world}]({rel})\n")
+
+
+STYLE = """
+body{font-family:system-ui,sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222}
+table.data{border-collapse:collapse;font-size:.85em;margin:.5em 0 1.5em}
+table.data th,table.data td{padding:.25em .6em;text-align:right;border-bottom:1px solid #ddd}
+table.data th{border-bottom:2px solid #444} table.data td.k{text-align:left}
+figure{overflow-x:auto;margin:0} figcaption{font-weight:600;margin-top:1em} .figure{margin:1em 0} code{background:#f3f3f3}
+"""
+
+
+def _html_document(body: list[str], title: str) -> str:
+    js = plotly.offline.get_plotlyjs()  # inlined once: the page works offline
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f"<title>{html.escape(title)}</title><style>{STYLE}</style>"
+            f'<script type="text/javascript">{js}</script></head><body>'
+            + "\n".join(body) + "</body></html>\n")
+
+
+def build_report(results_dirs: list[Path], out_dir: Path | None = None) -> Path:
+    """Write report.html, report.md, tables (CSV + LaTeX) and figures (PNG + SVG) into out_dir
+    (default: the first results dir); return the path of report.html."""
+    results_dirs = [Path(d) for d in results_dirs]
+    results = load_results(results_dirs)
+    out = Path(out_dir) if out_dir is not None else results_dirs[0]
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summarise(results.trials)
+    pairs = compare(results.trials)
+    title = "seabench comparison report"
+    page = _Page()
+    page.heading(1, title)
+    page.para(f"{len(results.trials)} trials of {results.trials['planner'].nunique()} planners on "
+              f"{len(results.world_labels)} world(s), from {len(results.sources)} results "
+              "folder(s). Lengths in km, times in seconds.")
+    for note in results.notes:
+        page.para(f"Note: {note}.")
+    page.heading(2, "Method", "method")
+    page.para(METHODS)
+    for world in results.world_labels:
+        _world_section(page, results, world, out, summary, pairs)
+    tables.write_table(summary.set_index(["world", "planner"]), tables.summary_display(summary),
+                       out / "tables" / "summary", "Summary per planner and world")
+    if not pairs.empty:
+        tables.write_table(pairs.set_index(["world", "planner_a", "planner_b"]),
+                           tables.pairwise_display(pairs), out / "tables" / "pairwise",
+                           "Pairwise comparisons of path length (Holm-corrected)")
+    page.heading(2, "Provenance", "provenance")
+    page.table(_provenance(results), "provenance", "Results folders")
+    (out / "report.md").write_text("\n".join(page.md))
+    report = out / "report.html"
+    report.write_text(_html_document(page.html, title), encoding="utf-8")
+    return report

@@ -1,0 +1,213 @@
+"""Load one or several results folders (docs/results-format.md) into one set of tidy tables."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.errors import UsageError
+
+TRIAL_COLUMNS = ("run_key", "planner", "planner_id", "world", "trial", "seed", "status", "success")
+PATH_COLUMNS = ("run_key", "seq", "x", "y", "z")
+PROGRESS_COLUMNS = ("run_key", "iteration", "time_s", "best_cost")
+WORLD_ARRAYS = ("x", "y", "z", "bounds", "start", "goal")
+
+
+@dataclass
+class Seabed:
+    """A world's seabed and endpoints, as saved in `worlds/<world>.npz`."""
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray  # (ny, nx)
+    bounds: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+
+
+@dataclass
+class Source:
+    """One results folder that went into the report, with its provenance."""
+
+    path: Path
+    config: dict[str, Any]
+    manifest: dict[str, Any]
+
+
+@dataclass
+class Results:
+    """Trials, paths and progress of one or more runs, with labels made unique across runs."""
+
+    trials: pd.DataFrame
+    paths: pd.DataFrame
+    progress: pd.DataFrame
+    worlds: dict[str, Seabed]
+    sources: list[Source]
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def world_labels(self) -> list[str]:
+        return list(dict.fromkeys(self.trials["world"]))
+
+    def planners_on(self, world: str) -> list[str]:
+        return list(dict.fromkeys(self.trials.loc[self.trials["world"] == world, "planner"]))
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"{path} is not valid JSON ({exc}); re-run `bench run`") from exc
+
+
+def _read_table(path: Path, required: tuple[str, ...], optional: bool = False) -> pd.DataFrame:
+    if not path.is_file():
+        if optional:
+            return pd.DataFrame(columns=list(required))
+        raise UsageError(f"{path.parent} is not a results folder: {path.name} is missing")
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
+        raise UsageError(f"{path} cannot be read ({type(exc).__name__}): the file is corrupt") from exc
+    missing = [c for c in required if c not in frame.columns]
+    if missing:
+        raise UsageError(f"{path} lacks columns {', '.join(missing)}: not a seabench results file")
+    return frame
+
+
+def _read_seabed(path: Path) -> Seabed:
+    try:
+        with np.load(path) as npz:
+            arrays = {k: np.asarray(npz[k], dtype=float) for k in WORLD_ARRAYS}
+    except Exception as exc:
+        raise UsageError(f"{path} cannot be read as a seabench world ({exc})") from exc
+    return Seabed(**arrays)
+
+
+def load_one(results_dir: Path) -> Results:
+    """Read one results folder; user mistakes become one-line `UsageError`s."""
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        raise UsageError(f"results folder {results_dir} does not exist")
+    trials = _read_table(results_dir / "trials.parquet", TRIAL_COLUMNS)
+    if trials.empty:
+        raise UsageError(f"{results_dir} holds no trials: the run recorded nothing to report")
+    paths = _read_table(results_dir / "paths.parquet", PATH_COLUMNS, optional=True)
+    progress = _read_table(results_dir / "progress.parquet", PROGRESS_COLUMNS, optional=True)
+    worlds = {}
+    for label in dict.fromkeys(trials["world"]):
+        npz = results_dir / "worlds" / f"{label}.npz"
+        if npz.is_file():
+            worlds[label] = _read_seabed(npz)
+    source = Source(results_dir, _read_json(results_dir / "config.json"),
+                    _read_json(results_dir / "manifest.json"))
+    trials = trials.copy()
+    trials["source"] = results_dir.name
+    return Results(trials, paths, progress, worlds, [source])
+
+
+def _relabel(trials: pd.DataFrame, label: str, ident: str, params: str) -> dict[tuple, str]:
+    """Map (source, old label) to a label unique per (id, params) across all sources."""
+    if params not in trials.columns:
+        trials[params] = "{}"
+    configs = trials[["source", label, ident, params]].drop_duplicates()
+    by_config = configs.groupby([ident, params], sort=False)[label].agg(lambda s: list(dict.fromkeys(s)))
+    per_id = by_config.groupby(level=0).size()
+    used: dict[str, tuple] = {}
+    mapping: dict[tuple, str] = {}
+    counters: dict[str, int] = {}
+    for (cid, cparams), labels in by_config.items():
+        preferred = cid if per_id[cid] == 1 else labels[0]
+        new = preferred
+        while new in used and used[new] != (cid, cparams):
+            counters[cid] = counters.get(cid, 1) + 1
+            new = f"{cid}-{counters[cid]}"
+        used[new] = (cid, cparams)
+        rows = configs[(configs[ident] == cid) & (configs[params] == cparams)]
+        for src, old in zip(rows["source"], rows[label], strict=True):
+            mapping[(src, old)] = new
+    return mapping
+
+
+def combine(parts: list[Results]) -> Results:
+    """Merge runs; a trial repeated in several folders (same run_key) is kept once."""
+    if len(parts) == 1:
+        return parts[0]
+    names = [p.sources[0].path.name for p in parts]
+    for i, part in enumerate(parts):  # folder names can repeat across parents
+        if names.count(names[i]) > 1:
+            part.trials["source"] = f"{names[i]}#{i}"
+    trials = pd.concat([p.trials for p in parts], ignore_index=True)
+    if "world_id" not in trials.columns:
+        trials["world_id"] = trials["world"]
+    notes: list[str] = []
+    key = trials["source"].astype(str)
+    for label, ident, params in (("planner", "planner_id", "planner_params"),
+                                 ("world", "world_id", "world_params")):
+        mapping = _relabel(trials, label, ident, params)
+        new = [mapping[(s, o)] for s, o in zip(key, trials[label], strict=True)]
+        renamed = {(s, o): n for (s, o), n in mapping.items() if o != n}
+        for (s, o), n in renamed.items():
+            notes.append(f"{label} {o!r} of {s} is shown as {n!r} (another run used that label)")
+        trials[label] = new
+    dupes = trials.duplicated("run_key", keep="first")
+    if dupes.any():
+        notes.append(f"{int(dupes.sum())} trial(s) appear in more than one folder; kept once")
+        trials = trials[~dupes].reset_index(drop=True)
+    worlds: dict[str, Seabed] = {}
+    for part in parts:
+        src = part.trials["source"].iloc[0]
+        for old, seabed in part.worlds.items():
+            worlds.setdefault(_lookup(trials, src, old), seabed)
+    keys = set(trials["run_key"])
+    paths = pd.concat([p.paths for p in parts], ignore_index=True)
+    progress = pd.concat([p.progress for p in parts], ignore_index=True)
+    paths = paths[paths["run_key"].isin(keys)].drop_duplicates(["run_key", "seq"])
+    progress = progress[progress["run_key"].isin(keys)].drop_duplicates()
+    sources = [s for p in parts for s in p.sources]
+    return Results(trials, paths, progress, worlds, sources, notes)
+
+
+def _lookup(trials: pd.DataFrame, source: str, old_world: str) -> str:
+    """The new label of a world that a folder called `old_world` (before relabelling)."""
+    rows = trials[trials["source"] == source]
+    hits = rows.loc[rows["_world_orig"] == old_world, "world"] if "_world_orig" in rows else None
+    return old_world if hits is None or hits.empty else str(hits.iloc[0])
+
+
+def load_results(results_dirs: list[Path]) -> Results:
+    """Read and merge results folders, then number trials per planner and world from 1."""
+    if not results_dirs:
+        raise UsageError("no results folder given: pass at least one RESULTS_DIR")
+    parts = [load_one(Path(d)) for d in results_dirs]
+    for part in parts:
+        part.trials["_world_orig"] = part.trials["world"]
+    results = combine(parts)
+    results.trials = _normalise(results.trials)
+    return results
+
+
+def _normalise(trials: pd.DataFrame) -> pd.DataFrame:
+    """Types the report relies on, and a per-(world, planner) trial number across folders."""
+    trials = trials.copy()
+    trials["success"] = trials["success"].fillna(False).astype(bool)
+    for col in ("path_length_m", "path_length_km", "wall_time_s", "cpu_time_s", "gap_to_optimum",
+                "iterations", "prepare_time_s"):
+        if col not in trials.columns:
+            trials[col] = np.nan
+        trials[col] = pd.to_numeric(trials[col], errors="coerce")
+    missing_km = trials["path_length_km"].isna() & trials["path_length_m"].notna()
+    trials.loc[missing_km, "path_length_km"] = trials.loc[missing_km, "path_length_m"] / 1000.0
+    trials["source_trial"] = trials["trial"].astype(int)
+    order = {s: i for i, s in enumerate(dict.fromkeys(trials["source"]))}
+    trials["_src"] = trials["source"].map(order)
+    trials = trials.sort_values(["world", "planner", "_src", "source_trial"], kind="stable")
+    trials["trial"] = trials.groupby(["world", "planner"]).cumcount() + 1
+    return trials.drop(columns=["_src"]).reset_index(drop=True)

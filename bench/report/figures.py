@@ -1,0 +1,161 @@
+"""Static figures for papers (matplotlib, Agg): PNG and SVG of every plot in the report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from bench.report.curves import Band, bands, colours, representative_paths  # noqa: E402
+from bench.report.data import Results, Seabed  # noqa: E402
+
+FORMATS = ("png", "svg")
+MAX_SURFACE = 120  # grid points per side drawn in 3D
+
+
+def _tick_labels(trials: pd.DataFrame, planners: list[str]) -> list[str]:
+    failed = trials.groupby("planner")["success"].agg(lambda s: int((~s).sum()))
+    return [f"{p}\n({failed[p]} failed)" if failed.get(p, 0) else p for p in planners]
+
+
+def _box(ax: plt.Axes, trials: pd.DataFrame, planners: list[str], column: str,
+         only_success: bool, colour: dict[str, str]) -> None:
+    data = []
+    for p in planners:
+        g = trials[trials["planner"] == p]
+        g = g[g["success"]] if only_success else g
+        data.append(g[column].dropna().to_numpy(float))
+    keep = [i for i, d in enumerate(data) if d.size]
+    if keep:
+        bp = ax.boxplot([data[i] for i in keep], positions=[i + 1 for i in keep], widths=0.5,
+                        patch_artist=True, showfliers=False)
+        for patch, i in zip(bp["boxes"], keep, strict=True):
+            patch.set_facecolor(colour[planners[i]])
+            patch.set_alpha(0.35)
+    rng = np.random.default_rng(0)  # fixed jitter: identical figures on every build
+    for i, d in enumerate(data):
+        ax.scatter(i + 1 + rng.uniform(-0.12, 0.12, d.size), d, s=14, color=colour[planners[i]],
+                   zorder=3)
+    ax.set_xticks(range(1, len(planners) + 1), _tick_labels(trials, planners), fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def length_box(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    _box(ax, trials, planners, "path_length_km", True, colour)
+    ax.set_ylabel("path length (km), successful trials")
+    ax.set_title("Path length per planner")
+    return fig
+
+
+def time_box(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    _box(ax, trials, planners, "wall_time_s", False, colour)
+    times = trials["wall_time_s"].dropna()
+    if len(times) and times.min() > 0 and times.max() / times.min() > 100:
+        ax.set_yscale("log")
+    ax.set_ylabel("planning wall time (s), all trials")
+    ax.set_title("Planning time per planner")
+    return fig
+
+
+def band_plot(curves: list[Band], colour: dict[str, str], xlabel: str, title: str,
+              log_x: bool = False) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for b in curves:
+        c = colour[b.planner]
+        ax.fill_between(b.grid, b.q25, b.q75, color=c, alpha=0.2, step="post", linewidth=0)
+        ax.step(b.grid, b.median, where="post", color=c, label=f"{b.planner} (n={b.n_trials})")
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("best cost (km)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def scatter(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for p in planners:
+        g = trials[(trials["planner"] == p) & trials["success"]]
+        ax.scatter(g["wall_time_s"], g["path_length_km"], s=18, color=colour[p], label=p)
+    ax.set_xlabel("planning wall time (s)")
+    ax.set_ylabel("path length (km)")
+    ax.set_title("Cost against time (successful trials)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def stride(seabed: Seabed) -> int:
+    return max(1, int(np.ceil(max(seabed.z.shape) / MAX_SURFACE)))
+
+
+def seabed_3d(seabed: Seabed, paths: dict[str, dict[str, np.ndarray]],
+              colour: dict[str, str]) -> plt.Figure:
+    """The paper's Figs. 5 and 7: seabed surface, best (solid) and median (dashed) paths."""
+    fig = plt.figure(figsize=(7.5, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    s = stride(seabed)
+    gx, gy = np.meshgrid(seabed.x[::s] / 1000, seabed.y[::s] / 1000)
+    ax.plot_surface(gx, gy, seabed.z[::s, ::s] / 1000, cmap="terrain", alpha=0.55, linewidth=0,
+                    antialiased=True)
+    for planner, kinds in paths.items():
+        for kind, style in (("best", "-"), ("median", "--")):
+            if kind in kinds:
+                p = kinds[kind] / 1000
+                ax.plot(p[:, 0], p[:, 1], p[:, 2], style, color=colour[planner], linewidth=1.6,
+                        label=f"{planner} ({kind})")
+    ax.scatter(*(seabed.start / 1000), color="green", s=40, marker="o", label="start")
+    ax.scatter(*(seabed.goal / 1000), color="red", s=40, marker="*", label="goal")
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.set_zlabel("z (km)")
+    ax.set_box_aspect((np.ptp(gx), np.ptp(gy), 0.3 * max(np.ptp(gx), np.ptp(gy))))
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title("Seabed with each planner's best and median path")
+    return fig
+
+
+def world_figures(results: Results, world: str) -> dict[str, plt.Figure]:
+    """Every static figure of one world, keyed by file stem."""
+    trials = results.trials[results.trials["world"] == world]
+    planners = results.planners_on(world)
+    colour = colours(planners)
+    figs = {"length": length_box(trials, planners, colour),
+            "time": time_box(trials, planners, colour),
+            "scatter": scatter(trials, planners, colour)}
+    conv = bands(results, world, "iteration")
+    if conv:
+        figs["convergence"] = band_plot(conv, colour, "iteration",
+                                        "Best fitness against iteration (median, IQR)")
+    anytime = bands(results, world, "time_s")
+    if anytime:
+        figs["anytime"] = band_plot(anytime, colour, "time (s)",
+                                    "Anytime: best cost against time (median, IQR)", log_x=True)
+    if world in results.worlds:
+        figs["seabed"] = seabed_3d(results.worlds[world], representative_paths(results, world),
+                                   colour)
+    return figs
+
+
+def write_figures(results: Results, world: str, folder: Path, slug: str) -> dict[str, Path]:
+    """Save PNG and SVG of each figure; return the PNG paths (for the Markdown report)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    plt.rcParams["svg.hashsalt"] = "seabench"  # stable SVG ids between builds
+    for name, fig in world_figures(results, world).items():
+        for fmt in FORMATS:
+            path = folder / f"{name}_{slug}.{fmt}"
+            fig.savefig(path, dpi=150 if fmt == "png" else None, bbox_inches="tight",
+                        metadata={"Date": None} if fmt == "svg" else None)
+        out[name] = folder / f"{name}_{slug}.png"
+        plt.close(fig)
+    return out

@@ -1,0 +1,236 @@
+"""OMPL benchmark logs and Planner Arena databases from a results folder.
+
+The log grammar is the one `ompl_benchmark_statistics` parses (`ompl/_benchmark_statistics.py`):
+one log per experiment, so one log per world. `solved` is seabench's `success` (exact and
+collision-free), so Planner Arena's success rates equal the report's.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import re
+import tempfile
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.errors import UsageError
+from bench.report.data import Results, Source, load_results
+from bench.status import PlanStatus
+
+STATUSES = [s.value for s in PlanStatus]
+FORMATS = ("ompl-log", "ompl-db")
+
+# (OMPL property name, SQL type, trials column or a function of the row); written sorted by name.
+RUN_PROPERTIES: list[tuple[str, str, Any]] = [
+    ("approximate solution", "BOOLEAN", lambda r: r["status"] == "approximate"),
+    ("correct solution", "BOOLEAN", "collision_free"),
+    ("cpu time", "REAL", "cpu_time_s"),
+    ("gap to optimum", "REAL", "gap_to_optimum"),
+    ("iterations", "INTEGER", "iterations"),
+    ("max pitch", "REAL", "max_pitch_deg"),
+    ("max yaw change", "REAL", "max_yaw_change_deg"),
+    ("pitch within limit", "BOOLEAN", "pitch_within_limit"),
+    ("prepare time", "REAL", "prepare_time_s"),
+    ("seed", "INTEGER", "seed"),
+    ("solution clearance", "REAL", "min_clearance_m"),
+    ("solution length", "REAL", "path_length_m"),
+    ("solution segments", "INTEGER", lambda r: r["n_waypoints"] - 1 if r["n_waypoints"] else None),
+    ("solved", "BOOLEAN", "success"),
+    ("status", "ENUM", lambda r: STATUSES.index(str(r["status"]))),
+    ("straight line ratio", "REAL", "straight_line_ratio"),
+    ("time", "REAL", "wall_time_s"),
+    ("total turn", "REAL", "total_turn_deg"),
+    ("trial", "INTEGER", "trial"),
+    ("yaw within limit", "BOOLEAN", "yaw_within_limit"),
+]
+PROGRESS_PROPERTIES = [("best cost", "REAL", "best_cost"), ("iterations", "INTEGER", "iteration"),
+                       ("time", "REAL", "time_s")]
+
+
+INT64_MAX = 2**63 - 1
+
+
+def run_properties(trials: pd.DataFrame) -> list[tuple[str, str, Any]]:
+    """The run properties; seeds beyond SQLite's int64 are stored as text, not rounded to REAL."""
+    seeds = pd.to_numeric(trials["seed"], errors="coerce")
+    if seeds.notna().all() and all(int(v) <= INT64_MAX for v in trials["seed"]):
+        return RUN_PROPERTIES
+    return [(n, "VARCHAR(24)" if n == "seed" else t, s) for n, t, s in RUN_PROPERTIES]
+
+
+def _value(value: Any, sql_type: str) -> str:
+    """A log token: missing or non-finite values become `nan`, which the parser stores as NULL."""
+    if sql_type.startswith("VARCHAR"):
+        return re.sub(r"[;\s]+", "_", str(value)) or "nan"
+    if value is None or (isinstance(value, float | np.floating) and not math.isfinite(value)):
+        return "nan"
+    if sql_type == "BOOLEAN":
+        return str(int(bool(value)))
+    if sql_type in ("INTEGER", "ENUM"):
+        return str(int(value))
+    return repr(float(value))
+
+
+def _run_line(row: pd.Series, properties: list[tuple[str, str, Any]]) -> str:
+    cells = []
+    for _, sql_type, source in properties:
+        raw = source(row) if callable(source) else row.get(source)
+        if isinstance(raw, float) and math.isnan(raw) and sql_type == "BOOLEAN":
+            raw = None
+        cells.append(_value(raw, sql_type))
+    return "".join(f"{c}; " for c in cells)
+
+
+def _progress_line(samples: pd.DataFrame) -> str:
+    """`value,value,value,;` per sample; one sample per time (the database's key is (run, time))."""
+    s = samples.sort_values("time_s", kind="stable").drop_duplicates("time_s", keep="last")
+    s = s[np.isfinite(s["time_s"].to_numpy(float))]
+    out = []
+    for row in s.itertuples(index=False):
+        vals = [_value(getattr(row, col), sql) for _, sql, col in PROGRESS_PROPERTIES]
+        out.append("".join(f"{v}," for v in vals) + ";")
+    return "".join(out)
+
+
+def _token(text: str) -> str:
+    """The parser keeps only the last space-separated token of some header lines."""
+    return re.sub(r"\s+", "_", str(text).strip()) or "unknown"
+
+
+def _find(d: dict[str, Any], *keys: str) -> Any:
+    """First value found under any of `keys`, at the top level or one level down."""
+    for key in keys:
+        if key in d:
+            return d[key]
+    for value in d.values():
+        if isinstance(value, dict):
+            hit = next((value[k] for k in keys if k in value), None)
+            if hit is not None:
+                return hit
+    return None
+
+
+def _number(value: Any, default: float) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return default
+
+
+def _total_seconds(manifest: dict[str, Any], trials: pd.DataFrame) -> float:
+    start, end = _find(manifest, "start_time", "start"), _find(manifest, "end_time", "end")
+    try:
+        return (datetime.fromisoformat(str(end)) - datetime.fromisoformat(str(start))).total_seconds()
+    except ValueError:
+        return float(trials["wall_time_s"].sum(skipna=True))
+
+
+def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> list[str]:
+    manifest, config = source.manifest, source.config
+    version = _find(manifest, "seabench", "seabench_version", "version") or "0.0.0"
+    if isinstance(version, dict):
+        version = version.get("seabench", "0.0.0")
+    limit = _number(_find(config, "time_limit", "time_limit_s"), float("nan"))
+    memory = _number(_find(config, "memory_limit", "memory_limit_mb"), 0.0)
+    seed = _find(manifest, "root_seed", "seed")
+    seed = _find(config, "seed") if seed is None else seed
+    date = _find(manifest, "start_time", "start") or ""
+    first = trials.iloc[0]
+    props = {"world_id": first.get("world_id", world), "world_params": first.get("world_params", "{}"),
+             "results_folder": source.path.name}
+    lines = [f"seabench version {_token(version)}", f"Experiment {_token(world)}",
+             f"{len(props)} experiment properties"]
+    lines += [f"{k} TEXT = {str(v).replace(chr(10), ' ')}" for k, v in props.items()]
+    lines += [f"Running on {_token(_find(manifest, 'host', 'hostname') or 'unknown')}",
+              f"Starting at {date}", "<<<|", setup.rstrip("\n"), "|>>>",
+              "<<<|", str(_find(manifest, "cpu", "cpuinfo") or "unknown"), "|>>>",
+              f"{int(_number(seed, 0))} is the random seed", f"{limit!r} seconds per run",
+              f"{memory!r} MB per run",
+              f"{int(trials.groupby('planner').size().max())} runs per planner",
+              f"{_total_seconds(manifest, trials)!r} seconds spent to collect the data",
+              "1 enum types", "status|" + "|".join(STATUSES)]
+    return lines
+
+
+def _planner_block(planner: str, runs: pd.DataFrame, progress: pd.DataFrame,
+                   properties: list[tuple[str, str, Any]]) -> list[str]:
+    params = json.loads(runs["planner_params"].iloc[0] or "{}") if "planner_params" in runs else {}
+    settings = [f"{k} = {json.dumps(v)}" for k, v in sorted(params.items())]
+    lines = [planner, f"{len(settings)} common properties", *settings,
+             f"{len(properties)} properties for each run"]
+    lines += [f"{name} {sql}" for name, sql, _ in properties]
+    lines.append(f"{len(runs)} runs")
+    lines += [_run_line(row, properties) for _, row in runs.iterrows()]
+    mine = progress[progress["run_key"].isin(runs["run_key"])]
+    if mine.empty:
+        return [*lines, "."]
+    lines.append(f"{len(PROGRESS_PROPERTIES)} progress properties for each run")
+    lines += [f"{name} {sql}" for name, sql, _ in PROGRESS_PROPERTIES]
+    lines.append(f"{len(runs)} runs")
+    by_key = dict(tuple(mine.groupby("run_key")))
+    lines += [_progress_line(by_key[k]) if k in by_key else "" for k in runs["run_key"]]
+    return [*lines, "."]
+
+
+def ompl_logs(results: Results) -> dict[str, str]:
+    """One OMPL benchmark log (text) per world label."""
+    logs = {}
+    for world in results.world_labels:
+        trials = results.trials[results.trials["world"] == world].sort_values(["planner", "trial"])
+        source = next(s for s in results.sources if s.path.name in set(trials["source"])) \
+            if len(results.sources) > 1 else results.sources[0]
+        setup = json.dumps(source.config, indent=2, sort_keys=True) if source.config else world
+        lines = _header(world, trials, source, setup)
+        planners = list(dict.fromkeys(trials["planner"]))
+        lines.append(f"{len(planners)} planners")
+        properties = run_properties(trials)
+        for planner in planners:
+            lines += _planner_block(planner, trials[trials["planner"] == planner],
+                                    results.progress, properties)
+        logs[world] = "\n".join(lines) + "\n"
+    return logs
+
+
+def _write_db(logs: dict[str, str], out: Path) -> None:
+    from ompl._benchmark_statistics import computeViews, readBenchmarkLog
+
+    if out.exists():
+        out.unlink()  # the parser appends to an existing database
+    with tempfile.TemporaryDirectory() as tmp:
+        files = []
+        for i, (world, text) in enumerate(logs.items()):
+            path = Path(tmp) / f"{i:03d}_{_token(world)}.log"
+            path.write_text(text)
+            files.append(str(path))
+        with contextlib.redirect_stdout(io.StringIO()):  # the parser prints progress lines
+            readBenchmarkLog(str(out), files, False)
+            computeViews(str(out), False)
+
+
+def export_ompl(results_dir: Path, fmt: str, out: Path) -> Path:
+    """fmt 'ompl-log' writes OMPL's benchmark log; 'ompl-db' writes the Planner Arena SQLite db.
+
+    A log holds one experiment, so results with several worlds give a folder `out` of
+    `<world>.log` files (pass them all to `ompl_benchmark_statistics`).
+    """
+    if fmt not in FORMATS:
+        raise UsageError(f"unknown export format {fmt!r}; use one of {', '.join(FORMATS)}")
+    logs = ompl_logs(load_results([Path(results_dir)]))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if fmt == "ompl-db":
+        _write_db(logs, out)
+    elif len(logs) == 1:
+        out.write_text(next(iter(logs.values())))
+    else:
+        out.mkdir(exist_ok=True)
+        for world, text in logs.items():
+            (out / f"{_token(world)}.log").write_text(text)
+    return out

@@ -1,0 +1,173 @@
+"""The report's tables (Table 2, summary, pairwise tests) and their CSV/LaTeX/Markdown/HTML forms."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ALPHA = 0.05
+DASH = "\u2013"
+
+
+def trial_header(n: int) -> str:
+    """The paper's column names: '1 time', '2 times', ..."""
+    return f"{n} time" if n == 1 else f"{n} times"
+
+
+def table2(trials: pd.DataFrame, world: str) -> pd.DataFrame:
+    """Lengths in km, one row per planner and one column per trial; NaN marks a failed trial."""
+    g = trials[trials["world"] == world]
+    km = g["path_length_km"].where(g["success"])
+    wide = pd.DataFrame({"planner": g["planner"], "trial": g["trial"], "km": km}).pivot(
+        index="planner", columns="trial", values="km")
+    wide = wide.reindex(index=list(dict.fromkeys(g["planner"])))
+    wide.columns = [trial_header(int(c)) for c in wide.columns]
+    counts = g.groupby("planner", sort=False)["success"].agg(["sum", "size"])
+    wide["Average"] = wide.mean(axis=1, skipna=True)
+    wide["Successes"] = [f"{int(counts.loc[p, 'sum'])}/{int(counts.loc[p, 'size'])}" for p in wide.index]
+    wide.index.name = "Planner"
+    return wide
+
+
+def table2_display(trials: pd.DataFrame, world: str) -> pd.DataFrame:
+    """Table 2 as text: a failed trial shows its status instead of a length."""
+    numeric = table2(trials, world)
+    g = trials[trials["world"] == world].set_index(["planner", "trial"])
+    shown = numeric.astype(object)
+    for planner in numeric.index:
+        for col in numeric.columns[:-2]:
+            trial = int(col.split()[0])
+            value = numeric.loc[planner, col]
+            if (planner, trial) not in g.index:
+                shown.loc[planner, col] = ""
+            elif np.isfinite(value):
+                shown.loc[planner, col] = f"{value:.2f}"
+            else:
+                shown.loc[planner, col] = f"({g.loc[(planner, trial), 'status']})"
+    shown["Average"] = [_num(v) for v in numeric["Average"]]
+    return shown
+
+
+def _num(value: float, digits: int = 2, suffix: str = "") -> str:
+    return f"{value:.{digits}f}{suffix}" if value is not None and np.isfinite(value) else DASH
+
+
+def _pvalue(p: float) -> str:
+    if not np.isfinite(p):
+        return DASH
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def summary_display(summary: pd.DataFrame) -> pd.DataFrame:
+    """The per-(world, planner) summary with the intervals written out."""
+    s = summary
+    out = pd.DataFrame({
+        "World": s["world"], "Planner": s["planner"],
+        "Success": [f"{k}/{n}" for k, n in zip(s["successes"], s["trials"], strict=True)],
+        "Success 95% CI (Wilson)": [f"[{lo:.2f}, {hi:.2f}]" for lo, hi in
+                                    zip(s["success_ci_low"], s["success_ci_high"], strict=True)],
+        "Mean (km)": [_num(v) for v in s["mean_km"]],
+        "Std (km)": [_num(v) for v in s["std_km"]],
+        "Median (km)": [_num(v) for v in s["median_km"]],
+        "Best (km)": [_num(v) for v in s["best_km"]],
+        "Worst (km)": [_num(v) for v in s["worst_km"]],
+        "Mean 95% CI (bootstrap)": [f"[{_num(lo)}, {_num(hi)}]" for lo, hi in
+                                    zip(s["mean_ci_low_km"], s["mean_ci_high_km"], strict=True)],
+        "Median time (s)": [_num(v, 3) for v in s["median_time_s"]],
+        "Gap to lattice optimum": [_num(v, 1, " %") for v in s["gap_to_optimum_pct"]],
+        "Failures": s["failures"].replace("", DASH),
+    })
+    return out.set_index(["World", "Planner"])
+
+
+def pairwise_display(pairs: pd.DataFrame) -> pd.DataFrame:
+    """Pairwise tests with the winner named only when the Holm-corrected p is below 0.05."""
+    if pairs.empty:
+        return pd.DataFrame()
+    better = np.where(pairs["a12"] > 0.5, pairs["planner_a"], pairs["planner_b"])
+    verdict = np.where(pairs["p_holm"] < ALPHA, better, "no significant difference")
+    out = pd.DataFrame({
+        "World": pairs["world"], "A": pairs["planner_a"], "B": pairs["planner_b"],
+        "Test": pairs["test"],
+        "Failed A": [f"{f}/{n}" for f, n in zip(pairs["failed_a"], pairs["n_a"], strict=True)],
+        "Failed B": [f"{f}/{n}" for f, n in zip(pairs["failed_b"], pairs["n_b"], strict=True)],
+        "Median A (km)": [_num(v) for v in pairs["median_a"]],
+        "Median B (km)": [_num(v) for v in pairs["median_b"]],
+        "p": [_pvalue(p) for p in pairs["p_value"]],
+        "p (Holm)": [_pvalue(p) for p in pairs["p_holm"]],
+        "A12": [_num(v) for v in pairs["a12"]],
+        "Cliff's delta": [_num(v) for v in pairs["cliffs_delta"]],
+        "Effect": pairs["effect"], "Shorter": verdict,
+    })
+    return out.set_index(["World", "A", "B"])
+
+
+# ---------------------------------------------------------------- writers
+
+LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
+                 "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}",
+                 "^": r"\textasciicircum{}", "<": r"\textless{}", ">": r"\textgreater{}",
+                 DASH: "--"}
+
+
+def latex_escape(text: object) -> str:
+    return "".join(LATEX_SPECIAL.get(ch, ch) for ch in str(text))
+
+
+def _flat(frame: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Index levels become leading columns; numbers are written with two decimals."""
+    flat = frame.reset_index() if any(n is not None for n in frame.index.names) else frame
+    cells = [[_cell(v) for v in row] for row in flat.itertuples(index=False)]
+    return [str(c) for c in flat.columns], cells
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, (float, np.floating)):
+        return _num(float(value))
+    return str(value)
+
+
+def to_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
+    """A booktabs table (needs only \\usepackage{booktabs}); no jinja2 involved."""
+    header, rows = _flat(frame)
+    align = "l" * (len(frame.index.names) if frame.index.names[0] else 0)
+    align += "r" * (len(header) - len(align))
+    lines = [r"\begin{table}[htbp]", r"\centering", f"\\caption{{{latex_escape(caption)}}}",
+             f"\\label{{{label}}}", f"\\begin{{tabular}}{{{align}}}", r"\toprule",
+             " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
+    lines += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in rows]
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
+
+
+def _md_escape(text: str) -> str:
+    return text.replace("|", r"\|")
+
+
+def to_markdown(frame: pd.DataFrame) -> str:
+    header, rows = _flat(frame)
+    lines = ["| " + " | ".join(_md_escape(h) for h in header) + " |",
+             "|" + "|".join(" --- " if i < len(frame.index.names) else " ---: "
+                            for i in range(len(header))) + "|"]
+    lines += ["| " + " | ".join(_md_escape(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def to_html(frame: pd.DataFrame, table_id: str) -> str:
+    header, rows = _flat(frame)
+    keys = len(frame.index.names) if frame.index.names[0] is not None else 0
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f'<td class="{"k" if i < keys else "v"}">{html.escape(c)}</td>'
+                                    for i, c in enumerate(row)) + "</tr>" for row in rows)
+    return (f'<table class="data" id="{html.escape(table_id)}"><thead><tr>{head}</tr></thead>'
+            f"<tbody>{body}</tbody></table>")
+
+
+def write_table(numeric: pd.DataFrame, shown: pd.DataFrame, stem: Path, caption: str) -> None:
+    """CSV keeps full precision for reuse; LaTeX gets the rounded, human-readable version."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    numeric.to_csv(stem.with_suffix(".csv"), index=True)
+    stem.with_suffix(".tex").write_text(to_latex(shown, caption, f"tab:{stem.name}"))

@@ -1,0 +1,676 @@
+"""OMPL's geometric planners (RRT*, Informed RRT*, BIT*, PRM*, FMT*, ...) as seabench planners.
+
+One adapter, `OMPLPlanner`, turns a `Problem` into an OMPL problem: a 3D real vector space over
+the world's bounds, a state validity checker and a motion validator backed by the world's exact
+FCL checker (the sphere at a state, the capsule swept along a motion), start and goal with the
+problem's goal tolerance, and path length (or `problem.cost`) as the optimisation objective. Each
+registered planner is a subclass whose constructor keywords are the OMPL planner's settings.
+
+OMPL facts this module depends on (see docs/ompl.md): its RNG can be seeded only once per process,
+before any planner or sampler exists, so a trial must run in a fresh (forked) process; OMPL
+objects must die inside `solve` or nanobind prints "leaked" lines at exit; PRM's solution-check
+thread evaluates the termination condition, so it must not be a Python function there.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import numpy as np
+import ompl.base as ob
+import ompl.geometric as og
+import ompl.util as ou
+
+from bench.cost import PathCost, PathLength
+from bench.errors import ParameterError
+from bench.hookspecs import hookimpl
+from bench.params import Choice, Interval
+from bench.planner import Planner, PlannerCapabilities
+from bench.problem import Problem
+from bench.registry import PlannerSpec
+from bench.result import PlanResult, ProgressRecorder
+from bench.status import PlanStatus
+from bench.termination import TerminationCondition
+
+ou.setLogLevel(ou.LogLevel.LOG_NONE)  # before any OMPL object exists: users never see its log
+
+PROGRESS_INTERVAL_S = 0.1  # how often the best cost is sampled while an anytime planner runs
+_SEED_MODULUS = 2**31 - 1
+_BOOL = Choice((True, False))
+_POSITIVE = Interval(0.0, None)
+_FRACTION = Interval(0.0, 1.0)
+
+
+def ompl_seed(seed: int) -> int:
+    """OMPL's seed for a trial seed: in 1 .. 2**31 - 1, because OMPL ignores a seed of 0."""
+    return int(seed) % _SEED_MODULUS + 1
+
+
+_process_seeded = False  # mirrors OMPL's process-wide RNG state (a forked child inherits it)
+
+
+def seed_ompl(seed: int) -> bool:
+    """Seed OMPL's process-wide RNG; False when it was seeded or used before in this process.
+
+    OMPL then ignores the call, or its generators have already moved on: either way the run is not
+    reproducible from `seed`. `getSeed` is asked only after `setSeed` (asking first fixes a seed).
+    """
+    global _process_seeded
+    fresh = not _process_seeded
+    _process_seeded = True
+    ou.RNG.setSeed(seed)
+    return fresh and int(ou.RNG.getSeed()) == seed
+
+
+def _xyz(state: Any) -> np.ndarray:
+    return np.array((state[0], state[1], state[2]))
+
+
+class _MotionValidator(ob.MotionValidator):
+    """Whole-motion check: the capsule swept by the safety sphere from s1 to s2, s2 included."""
+
+    def __init__(self, si: ob.SpaceInformation, segment_free: Callable[[Any, Any], bool]):
+        super().__init__(si)
+        self._segment_free = segment_free
+
+    def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
+        return self._segment_free(s1, s2)
+
+
+class _CostObjective(ob.OptimizationObjective):
+    """Any `bench.cost.PathCost` as an OMPL objective (motion costs only, no state costs)."""
+
+    def __init__(self, si: ob.SpaceInformation, cost: PathCost):
+        super().__init__(si)
+        self._cost = cost
+
+    def stateCost(self, s: Any) -> ob.Cost:  # noqa: N802
+        return ob.Cost(0.0)
+
+    def motionCost(self, s1: Any, s2: Any) -> ob.Cost:  # noqa: N802
+        return ob.Cost(float(self._cost.edge_costs(_xyz(s1)[None], _xyz(s2)[None])[0]))
+
+
+class _Monitor:
+    """The termination function OMPL evaluates every iteration.
+
+    It enforces the budget, polls the harness's condition and samples the best cost every
+    `PROGRESS_INTERVAL_S`; OMPL has no bindable intermediate-solution callback.
+    """
+
+    def __init__(self, problem: Problem, ptc: TerminationCondition, recorder: ProgressRecorder):
+        self.ptc = ptc
+        self.recorder = recorder
+        self.max_iterations = problem.budget.max_iterations
+        limit = problem.budget.time_limit
+        self.deadline = np.inf if limit is None else time.perf_counter() + limit
+        self.calls = 0
+        self.stopped = False
+        self.best_cost: Callable[[], Any] | None = None  # OMPL bestCost, where the planner has it
+        self.next_sample = 0.0
+        self.on_stop: Callable[[], None] | None = None  # PRM: terminate the C++ condition
+
+    def __call__(self) -> bool:
+        self.calls += 1
+        now = time.perf_counter()
+        if self.best_cost is not None and now >= self.next_sample:
+            self.next_sample = now + PROGRESS_INTERVAL_S
+            self.sample()
+        if not self.stopped:
+            self.stopped = (
+                (self.max_iterations is not None and self.calls > self.max_iterations)
+                or now >= self.deadline
+                or bool(self.ptc())
+            )
+            if self.stopped and self.on_stop is not None:
+                self.on_stop()
+        return self.stopped
+
+    def sample(self) -> None:
+        """Record the best cost once one exists (rows before the first solution are omitted)."""
+        if self.best_cost is not None:
+            value = self.best_cost().value()
+            if np.isfinite(value):
+                self.recorder.record(value)
+
+    def detach(self) -> None:
+        """Drop references into OMPL so no reference cycle through C++ outlives `solve`."""
+        self.best_cost = None
+        self.on_stop = None
+
+
+class OMPLPlanner(Planner):
+    """Adapter over one OMPL geometric planner; subclasses name it and apply their settings.
+
+    Parameters common to all subclasses
+    -----------------------------------
+    simplify : run OMPL's PathSimplifier on the solution (shortcutting, vertex reduction,
+        B-spline smoothing) after planning; its time is reported as `stats["simplify_time_s"]`.
+    stop_at_first_solution : (optimizing planners) stop at the first solution instead of using
+        the whole budget, by setting the objective's cost threshold to infinity.
+    """
+
+    ompl_class: ClassVar[str] = ""  # the class name in ompl.geometric
+    capabilities: ClassVar[PlannerCapabilities] = PlannerCapabilities(
+        optimizing=True, anytime=True, deterministic_given_seed=False, needs_fresh_process=True
+    )
+    # PRM checks for a solution on a second C++ thread that evaluates the termination condition
+    # while the main thread holds the GIL: a Python condition there deadlocks. Such planners get a
+    # C++ condition that the validity callbacks (main thread) terminate instead.
+    poll_in_callbacks: ClassVar[bool] = False
+    stop_at_first_solution: bool = False  # class default for planners without this parameter
+    param_constraints: ClassVar[dict[str, Interval | Choice]] = {
+        "simplify": _BOOL,
+        "stop_at_first_solution": _BOOL,
+    }
+
+    def __init__(self, simplify: bool = False, stop_at_first_solution: bool = False):
+        self.simplify = simplify
+        self.stop_at_first_solution = stop_at_first_solution
+
+    def configure(self, planner: Any) -> None:
+        """Apply this object's parameters through OMPL's explicit setters (`params()` fails)."""
+
+    # -- the contract --------------------------------------------------------------------------
+    def solve(self, problem: Problem, ptc: TerminationCondition) -> PlanResult:
+        self.validate_params()
+        seed = ompl_seed(problem.seed)
+        seeded = seed_ompl(seed)  # first, before any OMPL planner or sampler exists
+        checker = problem.checker
+        if not checker.point_free(problem.start):
+            return PlanResult.failure(
+                PlanStatus.INVALID_START, "start collides or is out of bounds"
+            )
+        if not checker.point_free(problem.goal):
+            return PlanResult.failure(PlanStatus.INVALID_GOAL, "goal collides or is out of bounds")
+        if problem.goal_tolerance <= 0:
+            raise ParameterError("goal_tolerance must be > 0 metres for OMPL planners")
+        if self.poll_in_callbacks and not isinstance(problem.cost, PathLength):
+            raise ParameterError(
+                f"{type(self).__name__} supports only the path-length cost; use another planner"
+            )
+        try:
+            result = self._solve(problem, ptc)
+        finally:
+            gc.collect()  # OMPL objects of `_solve` die here, not at interpreter exit
+        result.stats.update(ompl_seed=seed, seed_applied=seeded)
+        if not seeded:
+            result.message = (result.message + "; " if result.message else "") + (
+                "OMPL's RNG was already seeded in this process: not reproducible from the seed"
+            )
+        return result
+
+    def _solve(self, problem: Problem, ptc: TerminationCondition) -> PlanResult:
+        """Everything OMPL lives in this frame; only numpy and Python values leave it."""
+        recorder = ProgressRecorder()
+        monitor = _Monitor(problem, ptc, recorder)
+        checker = problem.checker
+        point_free, segment_free = checker.point_free, checker.segment_free
+        if self.poll_in_callbacks:
+
+            def valid(s: Any) -> bool:
+                monitor()
+                return point_free(_xyz(s))
+
+            def motion_free(s1: Any, s2: Any) -> bool:
+                monitor()
+                return segment_free(_xyz(s1), _xyz(s2))
+
+        else:
+
+            def valid(s: Any) -> bool:
+                return point_free(_xyz(s))
+
+            def motion_free(s1: Any, s2: Any) -> bool:
+                return segment_free(_xyz(s1), _xyz(s2))
+
+        space = ob.RealVectorStateSpace(3)
+        bounds = ob.RealVectorBounds(3)
+        for axis in range(3):
+            bounds.setLow(axis, float(problem.world.bounds[0, axis]))
+            bounds.setHigh(axis, float(problem.world.bounds[1, axis]))
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+        si.setStateValidityChecker(valid)
+        validator = _MotionValidator(si, motion_free)
+        si.setMotionValidator(validator)
+        si.setup()
+        pdef = ob.ProblemDefinition(si)
+        start, goal = space.allocState(), space.allocState()
+        for axis in range(3):
+            start[axis] = float(problem.start[axis])
+            goal[axis] = float(problem.goal[axis])
+        pdef.setStartAndGoalStates(start, goal, float(problem.goal_tolerance))
+        if isinstance(problem.cost, PathLength):
+            objective = ob.PathLengthOptimizationObjective(si)
+        else:
+            objective = _CostObjective(si, problem.cost)
+        threshold = float("inf") if self.stop_at_first_solution else 0.0
+        objective.setCostThreshold(ob.Cost(threshold))  # 0: never satisfied, use the whole budget
+        pdef.setOptimizationObjective(objective)
+        planner = getattr(og, self.ompl_class)(si)
+        self.configure(planner)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+
+        if self.poll_in_callbacks:
+            limit = problem.budget.time_limit
+            condition = ob.timedPlannerTerminationCondition(1e9 if limit is None else float(limit))
+            monitor.on_stop = condition.terminate
+        else:
+            condition = ob.PlannerTerminationCondition(monitor)
+            if hasattr(planner, "bestCost"):
+                monitor.best_cost = planner.bestCost
+        recorder.restart_clock()
+        t0 = time.perf_counter()
+        status = planner.solve(condition)
+        solve_time = time.perf_counter() - t0
+        monitor.sample()
+        monitor.detach()
+        result = self._result(problem, status, pdef, si, objective, ptc, recorder)
+        result.stats.update(iterations=monitor.calls, ompl_solve_time_s=solve_time)
+        # OMPL objects go in reverse order of creation; `solve` then collects the cycles
+        del condition, planner, objective, pdef, start, goal, validator, si, space, bounds
+        return result
+
+    def _result(
+        self,
+        problem: Problem,
+        status: Any,
+        pdef: Any,
+        si: Any,
+        objective: Any,
+        ptc: TerminationCondition,
+        recorder: ProgressRecorder,
+    ) -> PlanResult:
+        stats: dict[str, Any] = {"ompl_status": status.asString()}
+        code = status.getStatus()
+        if code == ob.PlannerStatus.INVALID_START:
+            return PlanResult.failure(PlanStatus.INVALID_START, "OMPL rejected the start", **stats)
+        if code == ob.PlannerStatus.INVALID_GOAL:
+            return PlanResult.failure(PlanStatus.INVALID_GOAL, "OMPL rejected the goal", **stats)
+        if not pdef.hasSolution():
+            return PlanResult.failure(
+                PlanStatus.FAILED, "no path within the budget", progress=recorder.frame(), **stats
+            )
+        exact = pdef.hasExactSolution()
+        path = pdef.getSolutionPath()
+        stats["ompl_cost"] = float(path.cost(objective).value())
+        stats["n_states_raw"] = int(path.getStateCount())
+        if not exact:
+            stats["goal_distance_m"] = float(pdef.getSolutionDifference())
+        if self.simplify:
+            t0 = time.perf_counter()
+            simplifier = og.PathSimplifier(si)
+            harness = ob.PlannerTerminationCondition(lambda: bool(ptc()))
+            simplifier.simplify(path, harness, True)  # one round at least, more while time is left
+            stats["simplify_time_s"] = time.perf_counter() - t0
+            del simplifier, harness
+        waypoints = np.array([_xyz(s) for s in path.getStates()])
+        del path
+        cost = float(problem.cost.path_cost(waypoints))
+        recorder.record(cost)
+        return PlanResult(
+            status=PlanStatus.EXACT if exact else PlanStatus.APPROXIMATE,
+            path=waypoints,
+            cost=cost,
+            progress=recorder.frame(),
+            stats=stats,
+            message="" if exact else "approximate: the path ends short of the goal region",
+        )
+
+
+_RRTSTAR_CONSTRAINTS: dict[str, Interval | Choice] = {
+    **OMPLPlanner.param_constraints,
+    "range": _POSITIVE,
+    "goal_bias": _FRACTION,
+    "rewire_factor": Interval(1.0, None),
+    "use_k_nearest": _BOOL,
+    "delay_collision_checking": _BOOL,
+}
+_NOT_OPTIMIZING = PlannerCapabilities(
+    optimizing=False, anytime=False, deterministic_given_seed=False, needs_fresh_process=True
+)
+
+
+def _set_range(planner: Any, value: float | None) -> None:
+    if value is not None:  # None (or 0): OMPL picks 20% of the space's longest extent
+        planner.setRange(float(value))
+
+
+class RRT(OMPLPlanner):
+    """RRT: the first solution of a rapidly-exploring random tree (not optimizing).
+
+    Parameters
+    ----------
+    range : longest tree edge in metres; None lets OMPL use 20% of the world's longest extent.
+    goal_bias : probability of sampling the goal.
+
+    Reference: S. M. LaValle, "Rapidly-exploring random trees", TR 98-11, Iowa State, 1998.
+    """
+
+    ompl_class = "RRT"
+    capabilities = _NOT_OPTIMIZING
+    param_constraints = {
+        "simplify": _BOOL,
+        "range": _POSITIVE,
+        "goal_bias": _FRACTION,
+    }
+
+    def __init__(self, range: float | None = None, goal_bias: float = 0.05, simplify: bool = False):
+        self.range = range
+        self.goal_bias = goal_bias
+        self.simplify = simplify
+
+    def configure(self, planner: Any) -> None:
+        _set_range(planner, self.range)
+        planner.setGoalBias(float(self.goal_bias))
+
+
+class RRTConnect(OMPLPlanner):
+    """RRT-Connect: two trees grown towards each other; fast first solutions, not optimizing.
+
+    Parameters
+    ----------
+    range : longest tree edge in metres; None lets OMPL choose.
+
+    Reference: J. J. Kuffner and S. M. LaValle, "RRT-Connect", ICRA 2000.
+    """
+
+    ompl_class = "RRTConnect"
+    capabilities = _NOT_OPTIMIZING
+    param_constraints = {"simplify": _BOOL, "range": _POSITIVE}
+
+    def __init__(self, range: float | None = None, simplify: bool = False):
+        self.range = range
+        self.simplify = simplify
+
+    def configure(self, planner: Any) -> None:
+        _set_range(planner, self.range)
+
+
+class RRTstar(OMPLPlanner):
+    """RRT*: an RRT that rewires its tree, asymptotically optimal; anytime.
+
+    Parameters
+    ----------
+    range : longest tree edge in metres; None lets OMPL choose.
+    goal_bias : probability of sampling the goal.
+    rewire_factor : scales the rewiring radius (or k) above the optimality bound; >= 1.
+    use_k_nearest : rewire the k nearest neighbours instead of a radius.
+    delay_collision_checking : check a candidate parent's edge only when it would be chosen.
+
+    Reference: S. Karaman and E. Frazzoli, "Sampling-based algorithms for optimal motion
+    planning", IJRR 30(7), 2011.
+    """
+
+    ompl_class = "RRTstar"
+    param_constraints = _RRTSTAR_CONSTRAINTS
+
+    def __init__(
+        self,
+        range: float | None = None,
+        goal_bias: float = 0.05,
+        rewire_factor: float = 1.1,
+        use_k_nearest: bool = True,
+        delay_collision_checking: bool = True,
+        simplify: bool = False,
+        stop_at_first_solution: bool = False,
+    ):
+        self.range = range
+        self.goal_bias = goal_bias
+        self.rewire_factor = rewire_factor
+        self.use_k_nearest = use_k_nearest
+        self.delay_collision_checking = delay_collision_checking
+        self.simplify = simplify
+        self.stop_at_first_solution = stop_at_first_solution
+
+    def configure(self, planner: Any) -> None:
+        _set_range(planner, self.range)
+        planner.setGoalBias(float(self.goal_bias))
+        planner.setRewireFactor(float(self.rewire_factor))
+        planner.setKNearest(bool(self.use_k_nearest))
+        planner.setDelayCC(bool(self.delay_collision_checking))
+
+
+class InformedRRTstar(RRTstar):
+    """Informed RRT*: RRT* that samples only the ellipsoid that can still improve the solution.
+
+    Parameters as `RRTstar`. With a cost other than path length the ellipsoid is unknown and
+    OMPL falls back to rejection sampling.
+
+    Reference: J. D. Gammell, S. S. Srinivasa and T. D. Barfoot, "Informed RRT*", IROS 2014.
+    """
+
+    ompl_class = "InformedRRTstar"
+
+
+class SORRTstar(RRTstar):
+    """Sorted Informed RRT*: informed RRT* that sorts each batch of samples by heuristic cost.
+
+    Parameters as `RRTstar`, plus
+    batch_size : samples per sorted batch.
+
+    Known hazard: OMPL 2.0.1's SORRTstar sometimes never returns from `solve` even with a time
+    limit; the harness's hard wall-clock kill records that trial as a timeout.
+
+    Reference: J. D. Gammell, S. S. Srinivasa and T. D. Barfoot, "Informed RRT*", IROS 2014
+    (ordered sampling variant in OMPL).
+    """
+
+    ompl_class = "SORRTstar"
+    param_constraints = {**_RRTSTAR_CONSTRAINTS, "batch_size": Interval(1, None, integer=True)}
+
+    def __init__(
+        self,
+        range: float | None = None,
+        goal_bias: float = 0.05,
+        rewire_factor: float = 1.1,
+        use_k_nearest: bool = True,
+        delay_collision_checking: bool = True,
+        batch_size: int = 100,
+        simplify: bool = False,
+        stop_at_first_solution: bool = False,
+    ):
+        super().__init__(
+            range=range,
+            goal_bias=goal_bias,
+            rewire_factor=rewire_factor,
+            use_k_nearest=use_k_nearest,
+            delay_collision_checking=delay_collision_checking,
+            simplify=simplify,
+            stop_at_first_solution=stop_at_first_solution,
+        )
+        self.batch_size = batch_size
+
+    def configure(self, planner: Any) -> None:
+        super().configure(planner)
+        planner.setBatchSize(int(self.batch_size))
+
+
+class AORRTC(OMPLPlanner):
+    """AORRTC: asymptotically optimal RRT-Connect (bidirectional, informed); anytime.
+
+    Not registered: OMPL 2.0.1's AORRTC segfaults in `AOXRRTConnect::growTree` on our worlds
+    (every seed tried on a 2 km ridge world, with ranges from 100 m up; ompl/ompl#1282, #1471).
+    Register it from a plugin once OMPL is fixed: `PlannerSpec("aorrtc", AORRTC)`.
+
+    Parameters
+    ----------
+    range : longest tree edge in metres; None lets OMPL choose.
+
+    Reference: T. S. Wilson, W. Thomason, Z. Kingston and J. D. Gammell, "AORRTC: Almost-surely
+    asymptotically optimal planning with RRT-Connect", 2025.
+    """
+
+    ompl_class = "AORRTC"
+    param_constraints = {**OMPLPlanner.param_constraints, "range": _POSITIVE}
+
+    def __init__(
+        self,
+        range: float | None = None,
+        simplify: bool = False,
+        stop_at_first_solution: bool = False,
+    ):
+        self.range = range
+        self.simplify = simplify
+        self.stop_at_first_solution = stop_at_first_solution
+
+    def configure(self, planner: Any) -> None:
+        _set_range(planner, self.range)
+
+
+class BITstar(OMPLPlanner):
+    """BIT*: batch informed trees, a heuristic graph search over batches of samples; anytime.
+
+    Parameters
+    ----------
+    samples_per_batch : informed samples added per batch.
+    rewire_factor : scales the connection radius (or k); >= 1.
+    use_k_nearest : connect to the k nearest samples instead of a radius.
+    strict_queue_ordering : re-sort the edge queue on every rewiring (slower, exact ordering).
+    pruning : prune samples and vertices that cannot improve the solution.
+    prune_threshold_fraction : relative cost improvement that triggers a prune.
+    delay_rewiring : delay rewiring until a first solution exists.
+
+    Reference: J. D. Gammell, T. D. Barfoot and S. S. Srinivasa, "Batch Informed Trees (BIT*)",
+    IJRR 39(5), 2020.
+    """
+
+    ompl_class = "BITstar"
+    param_constraints = {
+        **OMPLPlanner.param_constraints,
+        "samples_per_batch": Interval(1, None, integer=True),
+        "rewire_factor": Interval(1.0, None),
+        "use_k_nearest": _BOOL,
+        "strict_queue_ordering": _BOOL,
+        "pruning": _BOOL,
+        "prune_threshold_fraction": _FRACTION,
+        "delay_rewiring": _BOOL,
+    }
+
+    def __init__(
+        self,
+        samples_per_batch: int = 100,
+        rewire_factor: float = 1.1,
+        use_k_nearest: bool = True,
+        strict_queue_ordering: bool = True,
+        pruning: bool = True,
+        prune_threshold_fraction: float = 0.05,
+        delay_rewiring: bool = False,
+        simplify: bool = False,
+        stop_at_first_solution: bool = False,
+    ):
+        self.samples_per_batch = samples_per_batch
+        self.rewire_factor = rewire_factor
+        self.use_k_nearest = use_k_nearest
+        self.strict_queue_ordering = strict_queue_ordering
+        self.pruning = pruning
+        self.prune_threshold_fraction = prune_threshold_fraction
+        self.delay_rewiring = delay_rewiring
+        self.simplify = simplify
+        self.stop_at_first_solution = stop_at_first_solution
+
+    def configure(self, planner: Any) -> None:  # setters only: BITstar getters segfault pre-setup
+        planner.setSamplesPerBatch(int(self.samples_per_batch))
+        planner.setRewireFactor(float(self.rewire_factor))
+        planner.setUseKNearest(bool(self.use_k_nearest))
+        planner.setStrictQueueOrdering(bool(self.strict_queue_ordering))
+        planner.setPruning(bool(self.pruning))
+        planner.setPruneThresholdFraction(float(self.prune_threshold_fraction))
+        planner.setDelayRewiringUntilInitialSolution(bool(self.delay_rewiring))
+
+
+class PRMstar(OMPLPlanner):
+    """PRM*: a probabilistic roadmap with the asymptotically optimal connection rule; anytime.
+
+    No tuning parameters (k follows from the roadmap size). The best cost is not observable
+    while it runs, so its progress has one row, the final cost. Its solution check runs on a
+    second thread, so it is not reproducible even under an iteration budget, and an "iteration"
+    is one state or motion check (the termination condition is polled from those callbacks).
+
+    Reference: S. Karaman and E. Frazzoli, IJRR 30(7), 2011.
+    """
+
+    ompl_class = "PRMstar"
+    poll_in_callbacks = True
+
+
+class FMT(OMPLPlanner):
+    """FMT*: fast marching tree over a fixed batch of samples; asymptotically optimal in n.
+
+    Parameters
+    ----------
+    num_samples : samples drawn up front.
+    radius_multiplier : scales the connection radius (or k) above the optimality bound.
+    nearest_k : connect to the k nearest samples instead of a radius.
+    cache_collision_checks : remember failed edges.
+    heuristics : order the wavefront by cost-to-come plus cost-to-go.
+    extended : add samples and continue when the first batch finds no solution.
+
+    Reference: L. Janson, E. Schmerling, A. Clark and M. Pavone, "Fast marching tree", IJRR
+    34(7), 2015.
+    """
+
+    ompl_class = "FMT"
+    capabilities = PlannerCapabilities(
+        optimizing=True, anytime=False, deterministic_given_seed=False, needs_fresh_process=True
+    )
+    param_constraints = {
+        "simplify": _BOOL,
+        "num_samples": Interval(2, None, integer=True),
+        "radius_multiplier": Interval(0.1, None),
+        "nearest_k": _BOOL,
+        "cache_collision_checks": _BOOL,
+        "heuristics": _BOOL,
+        "extended": _BOOL,
+    }
+
+    def __init__(
+        self,
+        num_samples: int = 1000,
+        radius_multiplier: float = 1.1,
+        nearest_k: bool = True,
+        cache_collision_checks: bool = True,
+        heuristics: bool = False,
+        extended: bool = True,
+        simplify: bool = False,
+    ):
+        self.num_samples = num_samples
+        self.radius_multiplier = radius_multiplier
+        self.nearest_k = nearest_k
+        self.cache_collision_checks = cache_collision_checks
+        self.heuristics = heuristics
+        self.extended = extended
+        self.simplify = simplify
+
+    def configure(self, planner: Any) -> None:
+        planner.setNumSamples(int(self.num_samples))
+        planner.setRadiusMultiplier(float(self.radius_multiplier))
+        planner.setNearestK(bool(self.nearest_k))
+        planner.setCacheCC(bool(self.cache_collision_checks))
+        planner.setHeuristics(bool(self.heuristics))
+        planner.setExtendedFMT(bool(self.extended))
+
+
+PLANNERS: dict[str, tuple[type[OMPLPlanner], str]] = {
+    "rrt": (RRT, "OMPL RRT: first solution of a random tree (not optimizing)"),
+    "rrtconnect": (RRTConnect, "OMPL RRT-Connect: bidirectional RRT, first solution"),
+    "rrtstar": (RRTstar, "OMPL RRT*: asymptotically optimal, anytime"),
+    "informed_rrtstar": (InformedRRTstar, "OMPL Informed RRT*: RRT* with ellipsoidal sampling"),
+    "sorrtstar": (SORRTstar, "OMPL Sorted Informed RRT* (may hang: harness kills it)"),
+    "bitstar": (BITstar, "OMPL BIT*: batch informed trees, anytime"),
+    "prmstar": (PRMstar, "OMPL PRM*: optimal probabilistic roadmap, anytime"),
+    "fmt": (FMT, "OMPL FMT*: fast marching tree over a fixed sample batch"),
+}
+
+
+@hookimpl
+def bench_register_planners() -> list[PlannerSpec]:
+    return [
+        PlannerSpec(id=pid, entry_point=f"{__name__}:{cls.__name__}", description=desc)
+        for pid, (cls, desc) in PLANNERS.items()
+    ]

@@ -1,0 +1,42 @@
+"""Shared fixtures: small worlds built directly, so core tests do not depend on world plugins."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.terrain import Heightfield
+from bench.world import World
+
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def hill_world(
+    seed: int = 0, n_hills: int = 4, size: float = 10_000.0, cell: float = 250.0, obstacles=(), ridge: bool = True
+) -> World:
+    """A small seeded world of Gaussian hills; start and goal high above the seabed."""
+    rng = np.random.default_rng(seed)
+    x = np.arange(0.0, size + cell / 2, cell)
+    y = np.arange(0.0, size * 0.8 + cell / 2, cell)
+    gx, gy = np.meshgrid(x, y)
+    z = 100.0 + 20.0 * np.sin(gx / 700.0) * np.cos(gy / 900.0)
+    # a central hill (top 1350 m) across the straight line start-goal at 1400 m
+    z = z + ridge * 1250.0 * np.exp(-((gx - size / 2) ** 2 + (gy - 4000.0) ** 2) / (2 * 900.0**2))
+    for _ in range(n_hills):
+        cx, cy = rng.uniform(0.2 * size, 0.8 * size), rng.uniform(0.1 * size, 0.7 * size)
+        z = z + rng.uniform(300, 1100) * np.exp(
+            -((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * rng.uniform(600, 1500) ** 2)
+        )
+    bounds = [[0, 0, 0], [x[-1], y[-1], 1600.0]]
+    start = [1000.0, 4000.0, 1400.0]
+    goal = [9000.0, 4000.0, 1400.0]
+    return World(
+        "hills", Heightfield(x, y, z), bounds, start, goal, [1000.0, 1000.0, 200.0], list(obstacles)
+    )
+
+
+@pytest.fixture
+def hills() -> World:
+    return hill_world()

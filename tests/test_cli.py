@@ -1,0 +1,139 @@
+"""The command line as a user meets it: real subprocesses, real exit codes, real output."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTY = ROOT / "tests" / "plugins" / "faulty.py"
+
+
+def bench(*args: str, cwd: Path, env: dict | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
+    full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+    return subprocess.run(
+        [sys.executable, "-m", "bench.cli", *args], cwd=cwd, capture_output=True, text=True,
+        timeout=timeout, env=full_env,
+    )
+
+
+def _one_line_error(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: ")
+    return lines[0]
+
+
+def test_run_prints_table2_and_results_line(tmp_path):
+    proc = bench("--plugin", str(FAULTY), "run", "--planners", "t_over,t_random", "--world", "test_hills",
+                 "--trials", "3", "--time-limit", "1", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for header in ("1 time", "2 times", "3 times", "Average", "success", "median km"):
+        assert header in out
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("Results: ")
+    run_dir = tmp_path / last.removeprefix("Results: ").strip()
+    trials = pd.read_parquet(run_dir / "trials.parquet")
+    assert len(trials) == 6 and trials.success.all()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "--planners", "rrtstr"], "did you mean 'rrtstar'"),
+        (["run", "--planners", "aco", "--world", "papr"], "did you mean 'paper'"),
+        (["run", "--planners", "aco", "--trials", "0"], "trials must be >= 1"),
+        (["run", "--planners", "aco", "--time-limit", "-3"], "time limit must be > 0"),
+        (["run", "--planners", "aco", "--world-param", "start=1000,10000,-50"], "start"),
+        (["run", "--planners", "aco", "--world-param", "start=abc"], "start must be x,y,z"),
+        (["run", "--planners", "aco", "--world-param", "nonsense=1"], "no parameter 'nonsense'"),
+        (["run", "--planners", "aco", "--world-param", "oops"], "KEY=VALUE"),
+        (["run", "missing.toml"], "experiment file not found"),
+        (["--plugin", "nope.py", "list"], "plugin file not found"),
+        (["report", "no-such-dir"], "no-such-dir"),
+    ],
+)
+def test_bad_input_one_line_exit_2(tmp_path, args, needle):
+    line = _one_line_error(bench(*args, cwd=tmp_path))
+    assert needle in line
+
+
+def test_start_inside_seabed_is_user_error(tmp_path):
+    line = _one_line_error(
+        bench("--plugin", str(FAULTY), "run", "--planners", "t_over", "--world", "test_hills",
+              "--world-param", "start=5000,4000,300", cwd=tmp_path)
+    )
+    assert "collides with the seabed" in line
+
+
+def test_malformed_experiment_file(tmp_path):
+    (tmp_path / "bad.toml").write_text("trials = [\n")
+    assert "not valid TOML" in _one_line_error(bench("run", "bad.toml", cwd=tmp_path))
+    (tmp_path / "bad2.toml").write_text('planners = ["aco"]\ntrails = 3\n')
+    assert "unknown experiment key 'trails'" in _one_line_error(bench("run", "bad2.toml", cwd=tmp_path))
+
+
+def test_experiment_file_with_cli_override(tmp_path):
+    (tmp_path / "exp.toml").write_text(
+        'name = "mine"\ntrials = 5\ntime_limit = 1.0\n'
+        '[[planners]]\nid = "t_over"\n[[planners]]\nid = "t_random"\nlabel = "rand"\n'
+        '[[worlds]]\nid = "test_hills"\nparams = { seed = 3 }\n'
+    )
+    proc = bench("--plugin", str(FAULTY), "run", "exp.toml", "--trials", "2", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    run_dir = tmp_path / proc.stdout.strip().splitlines()[-1].removeprefix("Results: ").strip()
+    assert run_dir.name.endswith("-mine")
+    trials = pd.read_parquet(run_dir / "trials.parquet")
+    assert sorted(trials.planner.unique()) == ["rand", "t_over"] and trials.trial.max() == 2
+    assert '"seed": 3' in trials.world_params.iloc[0]
+
+
+def test_list_shows_builtins_with_sources_and_params(tmp_path):
+    proc = bench("list", cwd=tmp_path, env={"COLUMNS": "250"})
+    assert proc.returncode == 0, proc.stderr
+    for name in ("aco", "aco_pso", "rrtstar", "lattice_optimum", "paper", "grid", "length", "clearance"):
+        assert name in proc.stdout
+    assert "planners.ompl_planners" in proc.stdout and "n_ants=10" in proc.stdout
+
+
+def test_world_show_and_export(tmp_path):
+    proc = bench("world", "show", "paper", "--export", "seabed.stl", cwd=tmp_path, env={"COLUMNS": "200"})
+    assert proc.returncode == 0, proc.stderr
+    assert "free_node_fraction" in proc.stdout and "straight_line_m" in proc.stdout
+    import trimesh
+
+    mesh = trimesh.load(tmp_path / "seabed.stl", force="mesh")
+    assert len(mesh.faces) > 1000
+
+
+def test_plugin_that_raises_at_import_is_one_line(tmp_path):
+    bad = tmp_path / "broken.py"
+    bad.write_text("raise ValueError('boom')\n")
+    line = _one_line_error(bench("--plugin", str(bad), "list", cwd=tmp_path))
+    assert "broken.py" in line and "boom" in line
+
+
+def test_duplicate_planner_id_is_clear(tmp_path):
+    dup = tmp_path / "dup.py"
+    dup.write_text(
+        "from bench import hookimpl, PlannerSpec\n"
+        "@hookimpl\ndef bench_register_planners():\n"
+        "    return [PlannerSpec('aco', 'planners.aco:ACO')]\n"
+    )
+    line = _one_line_error(bench("--plugin", str(dup), "list", cwd=tmp_path))
+    assert "'aco' is registered twice" in line
+
+
+def test_no_ompl_noise_in_output(tmp_path):
+    proc = bench("run", "--planners", "rrtstar,bitstar", "--trials", "2", "--time-limit", "0.5", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout + proc.stderr
+    assert "nanobind" not in text and "Debug:" not in text and "Info:" not in text

@@ -1,0 +1,266 @@
+"""Shared pieces of the built-in worlds: parameter parsing, terrain generators, endpoint choice.
+
+Everything here is vectorised numpy and deterministic given a `numpy.random.Generator`, so a world
+built twice from the same seed has identical heights.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.ndimage import maximum_filter
+
+from bench.errors import WorldError
+from bench.terrain import Heightfield
+from bench.world import World, parse_point
+
+DEFAULT_RADIUS = 100.0  # safety radius (m) the default start and goal are chosen for
+DEFAULT_CLEARANCE = 300.0  # wanted gap (m) between that sphere and the seabed at start and goal
+
+
+# -- parameters -------------------------------------------------------------------------------------
+def parse_vector(value: Any, n: int, label: str, positive: bool = True) -> np.ndarray:
+    """An "a,b,c" string or an n-sequence of finite numbers (positive unless told otherwise)."""
+    parts = value.replace(" ", "").split(",") if isinstance(value, str) else value
+    try:
+        vec = np.array([float(p) for p in parts], dtype=float)
+    except (TypeError, ValueError):
+        raise WorldError(f"{label} must be {n} comma-separated numbers, got {value!r}") from None
+    if vec.shape != (n,) or not np.all(np.isfinite(vec)):
+        raise WorldError(f"{label} must be {n} finite numbers, got {value!r}")
+    if positive and np.any(vec <= 0):
+        raise WorldError(f"{label} must be positive, got {value!r}")
+    return vec
+
+
+def parse_range(value: Any, label: str, low: float = 0.0) -> tuple[float, float]:
+    """A (min, max) pair with low <= min <= max."""
+    lo, hi = parse_vector(value, 2, label, positive=False)
+    if lo < low or hi < lo:
+        raise WorldError(f"{label} must be 'min,max' with {low:g} <= min <= max, got {value!r}")
+    return float(lo), float(hi)
+
+
+def parse_spacing(value: Any, default: Sequence[float]) -> np.ndarray:
+    return parse_vector(default if value is None else value, 3, "lattice_spacing")
+
+
+def grid_axes(length_x: float, length_y: float, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Grid coordinates from 0 to the extent with (about) `resolution` metres between samples."""
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise WorldError(f"resolution must be a positive number of metres, got {resolution!r}")
+    nx = max(2, int(round(length_x / resolution)) + 1)
+    ny = max(2, int(round(length_y / resolution)) + 1)
+    if nx * ny > 4_000_000:
+        raise WorldError(
+            f"resolution {resolution:g} m gives a {nx} x {ny} height grid; use a coarser resolution"
+        )
+    return np.linspace(0.0, length_x, nx), np.linspace(0.0, length_y, ny)
+
+
+# -- generators -------------------------------------------------------------------------------------
+def smoothstep(t: np.ndarray) -> np.ndarray:
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def fbm(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    spacing: float,
+    hurst: float,
+    octaves: int,
+    largest: float,
+) -> np.ndarray:
+    """Fractional Brownian surface by spectral synthesis, scaled to [0, 1].
+
+    Amplitudes fall as f^-(H+1) (power f^-(2H+2), the 2-D fBm spectrum) between the wavelength
+    `largest` and `largest / 2**octaves`; the surface is synthesised on a grid twice as large and
+    cropped so that it does not wrap around at the edges.
+    """
+    ny, nx = shape
+    py, px = 2 * ny, 2 * nx
+    fx = np.fft.rfftfreq(px, d=spacing)
+    fy = np.fft.fftfreq(py, d=spacing)
+    f = np.hypot(fx[None, :], fy[:, None])
+    f_low = 1.0 / largest
+    f_high = f_low * 2.0**octaves
+    band = (f >= f_low * 0.999) & (f <= f_high)
+    amp = np.zeros_like(f)
+    amp[band] = f[band] ** -(hurst + 1.0)
+    coeff = amp * (rng.standard_normal(f.shape) + 1j * rng.standard_normal(f.shape))
+    surface = np.fft.irfft2(coeff, s=(py, px))[:ny, :nx]
+    span = surface.max() - surface.min()
+    if span <= 0:  # no frequency in band (a grid smaller than one wavelength): flat
+        return np.zeros(shape)
+    return (surface - surface.min()) / span
+
+
+def gaussian_hills(
+    gx: np.ndarray,
+    gy: np.ndarray,
+    centres: np.ndarray,
+    heights: np.ndarray,
+    sigmas: np.ndarray,
+) -> np.ndarray:
+    """Upper envelope (max) of isotropic Gaussian hills, so that hills never stack up."""
+    out = np.zeros_like(gx)
+    for (cx, cy), h, s in zip(centres, heights, sigmas, strict=True):
+        reach = 4.0 * s  # only touch the window where the hill is above 0.03 % of its height
+        cols = (gx[0] >= cx - reach) & (gx[0] <= cx + reach)
+        rows = (gy[:, 0] >= cy - reach) & (gy[:, 0] <= cy + reach)
+        if not cols.any() or not rows.any():
+            continue
+        win = np.ix_(rows, cols)
+        d2 = (gx[win] - cx) ** 2 + (gy[win] - cy) ** 2
+        out[win] = np.maximum(out[win], h * np.exp(-0.5 * d2 / s**2))
+    return out
+
+
+def place_away(
+    rng: np.random.Generator,
+    n: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    avoid: Sequence[np.ndarray],
+    min_dist: float,
+) -> np.ndarray:
+    """`n` uniform points in the box [lo, hi] (2-D), none within `min_dist` of `avoid` points."""
+    out = np.empty((0, 2))
+    avoid_xy = np.array([a[:2] for a in avoid]) if len(avoid) else np.empty((0, 2))
+    for _ in range(50):  # rejection sampling in batches; deterministic given rng
+        cand = rng.uniform(lo, hi, size=(4 * n + 4, 2))
+        if len(avoid_xy):
+            d = np.linalg.norm(cand[:, None, :] - avoid_xy[None, :, :], axis=-1).min(axis=1)
+            cand = cand[d >= min_dist]
+        out = np.vstack([out, cand])[:n]
+        if len(out) == n:
+            break
+    return out
+
+
+# -- endpoints --------------------------------------------------------------------------------------
+def column_max(hf: Heightfield, px: np.ndarray, py: np.ndarray, reach: float) -> np.ndarray:
+    """Upper bound of the seabed within horizontal distance `reach` of each (px, py)."""
+    cell = float(min(np.diff(hf.x).min(), np.diff(hf.y).min()))
+    cells = int(np.ceil(reach / cell)) + 1
+    table = maximum_filter(hf.cell_max, size=2 * cells + 1, mode="nearest")
+    i, j = hf.cell_index(np.asarray(px, float), np.asarray(py, float))
+    return table[j, i]
+
+
+def node_grid(bounds: np.ndarray, spacing: np.ndarray) -> list[np.ndarray]:
+    """Coordinates of the lattice planes along x, y and z (origin = bounds low corner)."""
+    counts = np.floor((bounds[1] - bounds[0]) / spacing + 1e-9).astype(int) + 1
+    return [bounds[0, a] + np.arange(counts[a]) * spacing[a] for a in range(3)]
+
+
+def feasible_nodes(
+    hf: Heightfield,
+    bounds: np.ndarray,
+    spacing: np.ndarray,
+    target: np.ndarray,
+    radius: float = DEFAULT_RADIUS,
+    clearance: float = DEFAULT_CLEARANCE,
+) -> np.ndarray:
+    """Lattice nodes whose sphere has `clearance` to the seabed and the surface, nearest first.
+
+    The clearance is reduced (down to a quarter) for shallow worlds where no node offers it.
+    """
+    xs, ys, zs = node_grid(bounds, spacing)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    floor = column_max(hf, gx, gy, radius + clearance)  # (nx, ny)
+    top = bounds[1, 2]
+    for gap in (clearance, clearance / 2, clearance / 4):
+        ok = (zs[None, None, :] - radius - gap >= floor[:, :, None]) & (
+            zs[None, None, :] + radius + min(gap, radius) <= top
+        )
+        if ok.any():
+            cand = np.argwhere(ok)
+            pos = np.column_stack([xs[cand[:, 0]], ys[cand[:, 1]], zs[cand[:, 2]]])
+            return pos[np.argsort(np.linalg.norm(pos - target, axis=1), kind="stable")]
+    return np.empty((0, 3))
+
+
+def feasible_node(
+    hf: Heightfield, bounds: np.ndarray, spacing: np.ndarray, target: np.ndarray, label: str
+) -> np.ndarray:
+    """The feasible lattice node nearest `target` (see `feasible_nodes`)."""
+    cand = feasible_nodes(hf, bounds, spacing, target)
+    if len(cand) == 0:
+        raise WorldError(
+            f"no lattice node has room for a {DEFAULT_RADIUS:g} m sphere for the default {label}; "
+            f"pass {label}=x,y,z or a finer lattice_spacing"
+        )
+    return cand[0]
+
+
+def resolve_endpoint(
+    value: Any, default: np.ndarray, label: str, bounds: np.ndarray, hf: Heightfield
+) -> np.ndarray:
+    """A user-given endpoint must lie inside the bounds and above the seabed."""
+    point = parse_point(value, label)
+    if point is None:
+        return default
+    if np.any(point < bounds[0]) or np.any(point > bounds[1]):
+        raise WorldError(
+            f"{label} {point.tolist()} is outside the world bounds "
+            f"{bounds[0].tolist()} .. {bounds[1].tolist()}"
+        )
+    seabed = float(hf.height_at(point[0], point[1]))
+    if point[2] <= seabed:
+        raise WorldError(f"{label} {point.tolist()} is below the seabed (z={seabed:.0f} m there)")
+    return point
+
+
+def default_targets(hf: Heightfield, bounds: np.ndarray, spacing: np.ndarray) -> list[np.ndarray]:
+    """West and east start/goal wishes: one plane in from the edge, mid-y, mid-water column."""
+    xs, ys, _ = node_grid(bounds, spacing)
+    i0, i1 = (1, len(xs) - 2) if len(xs) >= 3 else (0, len(xs) - 1)
+    y_mid = ys[len(ys) // 2]
+    out = []
+    for x in (xs[i0], xs[i1]):
+        seabed = float(column_max(hf, np.array([x]), np.array([y_mid]), DEFAULT_RADIUS)[0])
+        out.append(np.array([x, y_mid, (max(seabed, bounds[0, 2]) + bounds[1, 2]) / 2.0]))
+    return out
+
+
+def assemble(
+    name: str,
+    hf: Heightfield,
+    top: float,
+    spacing: np.ndarray,
+    start: Any,
+    goal: Any,
+    params: dict[str, Any],
+    description: str,
+    default_start: np.ndarray | None = None,
+    default_goal: np.ndarray | None = None,
+) -> World:
+    """A `World` whose default endpoints are feasible lattice nodes nearest the wished positions."""
+    x0, x1, y0, y1 = hf.extent
+    bounds = np.array([[x0, y0, 0.0], [x1, y1, float(top)]])
+    if not np.isfinite(top) or top <= 0:
+        raise WorldError(f"world {name!r}: the top of the water column must be above z=0")
+    wishes = default_targets(hf, bounds, spacing)
+    wishes = [
+        w if d is None else d for w, d in zip(wishes, (default_start, default_goal), strict=True)
+    ]
+    points = []
+    for label, value, wish in zip(("start", "goal"), (start, goal), wishes, strict=True):
+        if value is None:
+            points.append(feasible_node(hf, bounds, spacing, wish, label))
+        else:
+            points.append(resolve_endpoint(value, wish, label, bounds, hf))
+    return World(
+        name=name,
+        heightfield=hf,
+        bounds=bounds,
+        start=points[0],
+        goal=points[1],
+        lattice_spacing=spacing,
+        params=params,
+        description=description,
+    )
