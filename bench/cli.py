@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 import traceback
 from pathlib import Path
 from typing import Annotated, Any
@@ -76,19 +77,43 @@ def run(
     results_dir: Annotated[Path, typer.Option("--results-dir", help="Where run folders go.")] = Path("results"),
     resume: Annotated[Path | None, typer.Option("--resume", help="Re-run only the missing trials of this results folder.")] = None,
     report: Annotated[bool, typer.Option("--report", help="Write the comparison report when done.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or progress lines.")] = False,
+    executor: Annotated[str | None, typer.Option("--executor", help="local (forked workers, default) or dask.")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (default: a LocalCluster).")] = None,
+    memory_limit: Annotated[float | None, typer.Option("--memory-limit", help="Address-space limit per worker in MB (default: off).")] = None,
 ) -> None:
     """Run planners on worlds for N seeded trials; print the Table 2-style summary."""
     from bench.experiment import experiment_from_dict
-    from bench.harness import run_experiment
+    from bench.harness import CampaignInterrupted, run_experiment
 
+    execution = {"jobs": jobs, "executor": executor, "scheduler": scheduler, "memory_limit_mb": memory_limit}
     if resume is not None:
         import json
+        from dataclasses import replace
 
+        changed = {
+            "EXPERIMENT": experiment, "--planners": planners, "--world": world,
+            "--world-param": world_param, "--planner-param": planner_param, "--trials": trials,
+            "--seed": seed, "--time-limit": time_limit, "--max-iterations": max_iterations,
+            "--name": name,
+        }
+        given = [flag for flag, value in changed.items() if value]
+        if given:
+            raise UsageError(
+                f"--resume takes the experiment from {resume}/config.json: drop {given[0]} "
+                "(start a new run to change the experiment)"
+            )
         config = resume / "config.json"
         if not config.exists():
             raise UsageError(f"cannot resume {resume}: no config.json there")
-        exp = experiment_from_dict(json.loads(config.read_text()))
+        try:
+            exp = experiment_from_dict(json.loads(config.read_text()))
+        except ValueError as exc:
+            raise UsageError(f"cannot resume {resume}: config.json is not valid JSON ({exc})") from None
+        overrides = {k: v for k, v in execution.items() if v is not None}
+        if executor is not None and executor != exp.executor and scheduler is None:
+            overrides["scheduler"] = None  # a saved scheduler address belongs to the saved executor
+        exp = replace(exp, **overrides)
     else:
         exp = load_experiment(experiment) if experiment is not None else Experiment()
         exp = with_overrides(
@@ -98,39 +123,22 @@ def run(
             world_params=parse_assignments(world_param or [], "--world-param"),
             planner_params=parse_assignments(planner_param or [], "--planner-param"),
             trials=trials, seed=seed, time_limit=time_limit, max_iterations=max_iterations,
-            jobs=jobs, name=name,
+            name=name, **execution,
         )
     registry, plugins, _ = _registry()
-    progress = Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TextColumn("ETA"),
-        TimeRemainingColumn(), console=err, auto_refresh=False, disable=quiet,
-    )
-    state: dict[str, Any] = {}
-
-    def on_start(total: int) -> None:
-        state["task"] = progress.add_task("trials", total=total, failures=0)
-        progress.start()
-        progress.refresh()
-
-    def on_trial(row: dict[str, Any]) -> None:
-        failures = progress.tasks[0].fields["failures"] + (0 if row["success"] else 1)
-        progress.update(state["task"], advance=1, failures=failures)
-        progress.refresh()
-
+    view = ProgressView(quiet)
     try:
         run_dir, trials_df = run_experiment(
-            exp, registry, results_dir, resume, on_trial, on_start, plugins
+            exp, registry, results_dir, resume, view.trial, view.start, plugins,
+            plugin_files=_plugin_files(),
         )
-    except KeyboardInterrupt:
-        progress.stop()
-        target = resume or _latest_run(results_dir)
-        err.print("interrupted: finished trials are saved.")
-        if target is not None:
-            err.print(f"resume with: bench run --resume {target}")
+    except CampaignInterrupted as exc:
+        view.stop()
+        err.print(f"interrupted: {exc}", markup=False, soft_wrap=True)
+        err.print(f"resume with: bench run --resume {exc.run_dir}", markup=False, soft_wrap=True)
         raise typer.Exit(130) from None
     finally:
-        progress.stop()
+        view.stop()
     print_tables(trials_df)
     if report:
         from bench.report import build_report
@@ -140,9 +148,68 @@ def run(
     out.print(f"Results: {run_dir}", soft_wrap=True)
 
 
-def _latest_run(root: Path) -> Path | None:
-    runs = sorted(p for p in root.glob("*") if (p / "trials.jsonl").exists())
-    return runs[-1] if runs else None
+def _plugin_files() -> tuple[str, ...]:
+    """Plugin files from $BENCH_PLUGINS and --plugin, for workers that must load them (Dask)."""
+    from bench.plugins import PLUGINS_ENV
+
+    env = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    return (*env, *(str(p) for p in _state["plugins"]))
+
+
+class ProgressView:
+    """Trials done, failures, ETA: a live bar on a terminal, a plain line every
+    PLAIN_INTERVAL_S (and at the end) when stderr is a pipe or a file, nothing with --quiet."""
+
+    PLAIN_INTERVAL_S = 10.0
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.live = not quiet and err.is_terminal
+        self.total = self.done = self.failures = 0
+        self._t0 = self._last = time.monotonic()
+        self.bar = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TextColumn("ETA"),
+            TimeRemainingColumn(), console=err, auto_refresh=False, disable=not self.live,
+        )
+        self._task: Any = None
+
+    def start(self, total: int) -> None:
+        self.total, self._t0 = total, time.monotonic()
+        if self.live:
+            self._task = self.bar.add_task("trials", total=total, failures=0)
+            self.bar.start()
+            self.bar.refresh()
+
+    def trial(self, row: dict[str, Any]) -> None:
+        self.done += 1
+        self.failures += 0 if row["success"] else 1
+        if self.live:
+            self.bar.update(self._task, advance=1, failures=self.failures)
+            self.bar.refresh()
+        elif not self.quiet:
+            now = time.monotonic()
+            if now - self._last >= self.PLAIN_INTERVAL_S or self.done == self.total:
+                self._last = now
+                err.print(self.line(now - self._t0), markup=False, highlight=False)
+
+    def line(self, elapsed: float) -> str:
+        left = self.total - self.done
+        eta = elapsed / self.done * left if self.done else float("nan")
+        eta_text = "-" if math.isnan(eta) else _clock(eta)
+        return (
+            f"trials {self.done}/{self.total}, {self.failures} failed, "
+            f"elapsed {_clock(elapsed)}, ETA {eta_text}"
+        )
+
+    def stop(self) -> None:
+        if self.live:
+            self.bar.stop()
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
@@ -231,13 +298,13 @@ def plugins() -> None:
 @world_app.command("show")
 def world_show(
     name: Annotated[str, typer.Argument(help="World id, e.g. paper.")],
-    params: Annotated[list[str] | None, typer.Argument(help="World parameters KEY=VALUE.")] = None,
+    world_param: Annotated[list[str] | None, typer.Option("--world-param", help="World parameter KEY=VALUE (repeatable).")] = None,
     export: Annotated[Path | None, typer.Option("--export", help="Write the mesh (.glb, .stl, .ply, .obj).")] = None,
     safety_radius: Annotated[float, typer.Option("--safety-radius", help="AUV safety radius (m).")] = 100.0,
 ) -> None:
     """Print a world's summary (extent, depth range, free lattice fraction, straight-line distance)."""
     registry, _, _ = _registry()
-    factory = registry.make_world_factory(name, **parse_assignments(params or [], "world parameter"))
+    factory = registry.make_world_factory(name, **parse_assignments(world_param or [], "--world-param"))
     world = factory.build()
     world.check_endpoints(safety_radius)
     summary = world.summary(safety_radius)
@@ -293,7 +360,9 @@ def export(
 def main() -> None:
     """Entry point: user mistakes become one line on stderr and exit code 2, never a traceback."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # click returns, not raises, a typer.Exit's code here
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except UsageError as exc:
         for line in str(exc).splitlines() or [type(exc).__name__]:
             err.print(f"error: {line}", markup=False, soft_wrap=True)

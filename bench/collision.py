@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 import fcl
 import numpy as np
 import trimesh
-from scipy.ndimage import maximum_filter
 
 if TYPE_CHECKING:
     from bench.world import World
@@ -69,23 +68,17 @@ class CollisionChecker:
         self._min_cell = float(min(np.diff(hf.x).min(), np.diff(hf.y).min()))
         # sample spacing for the definite-collision test and piece length for the definite-free test
         self._sample_step = self._min_cell
-        self._piece = max(self._min_cell, self.radius)
-        self._dilated_point = self._dilate(self.radius)
-        self._dilated_piece = self._dilate(self.radius + self._piece / 2)
+        self._piece = self._min_cell
         self.fcl_calls = 0
 
     @property
     def has_obstacles(self) -> bool:
         return bool(self._obstacles)
 
-    # -- dilated height maxima: upper bounds of the seabed around a cell --------------------------
-    def _dilate(self, reach: float) -> np.ndarray:
-        cells = int(np.ceil(reach / self._min_cell)) + 1
-        return maximum_filter(self.heightfield.cell_max, size=2 * cells + 1, mode="nearest")
-
-    def _upper_height(self, table: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
-        i, j = self.heightfield.cell_index(px, py)
-        return table[j, i]
+    def _upper_height(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray:
+        """Upper bound of the seabed under boxes grown by the radius."""
+        r = self.radius
+        return self.heightfield.max_in_boxes(x0 - r, x1 + r, y0 - r, y1 + r)
 
     def _in_bounds(self, points: np.ndarray) -> np.ndarray:
         return np.all((points >= self.bounds[0]) & (points <= self.bounds[1]), axis=-1)
@@ -154,7 +147,7 @@ class CollisionChecker:
         free = self._in_bounds(p)
         h = self.heightfield.height_at(p[:, 0], p[:, 1])
         free &= p[:, 2] - self.radius > h  # lowest point of the sphere above the surface
-        clear = p[:, 2] - self.radius > self._upper_height(self._dilated_point, p[:, 0], p[:, 1])
+        clear = p[:, 2] - self.radius > self._upper_height(p[:, 0], p[:, 0], p[:, 1], p[:, 1])
         for idx in np.flatnonzero(free & ~clear):
             free[idx] = not self._fcl_sphere_hits(p[idx])
         if self._obstacles:
@@ -187,16 +180,11 @@ class CollisionChecker:
         free &= np.all(samples[..., 2] - self.radius > h, axis=1)
         # definite free: each piece's lowest z clears an upper bound of the seabed around it
         n_pieces = max(1, int(np.ceil(length.max(initial=0.0) / self._piece)))
-        edges = np.linspace(0.0, 1.0, n_pieces + 1)
-        mids = a[:, None, :] + ((edges[:-1] + edges[1:]) / 2)[None, :, None] * (b - a)[:, None, :]
-        piece_zmin = np.minimum(
-            a[:, None, 2] + edges[None, :-1] * (b - a)[:, None, 2],
-            a[:, None, 2] + edges[None, 1:] * (b - a)[:, None, 2],
-        )
-        upper = self._upper_height(self._dilated_piece, mids[..., 0], mids[..., 1])
-        # pieces are at most `_piece` long only if the segment is; otherwise fall back to FCL
-        short_enough = length / n_pieces <= self._piece + 1e-9
-        clear = np.all(piece_zmin - self.radius > upper, axis=1) & short_enough
+        knots = a[:, None, :] + np.linspace(0.0, 1.0, n_pieces + 1)[None, :, None] * (b - a)[:, None, :]
+        p0, p1 = knots[:, :-1], knots[:, 1:]
+        lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
+        upper = self._upper_height(lo[..., 0], hi[..., 0], lo[..., 1], hi[..., 1])
+        clear = np.all(lo[..., 2] - self.radius > upper, axis=1)
         unsure = np.flatnonzero(free & ~clear)
         free[unsure] = ~self._fcl_capsules_hit(a[unsure], b[unsure])
         if self._obstacles:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from dataclasses import asdict, dataclass, field, replace
@@ -21,6 +22,9 @@ DEFAULT_TRIALS = 6  # as Table 2
 DEFAULT_TIME_LIMIT = 5.0  # seconds; keeps `bench run --planners aco,aco_pso,rrtstar` under a minute
 DEFAULT_WORLD = "paper"
 DEFAULT_GRACE = 10.0  # seconds past the time limit before a trial is killed
+EXECUTORS = ("local", "dask")
+MAX_TRIALS = 100_000
+MAX_NAME_LENGTH = 100  # the run folder is named after it
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,9 @@ class Experiment:
     grace: float = DEFAULT_GRACE
     validation_resolution: float = 50.0  # metres between FCL checks of every returned path
     metrics: tuple[str, ...] | None = None  # None: every registered metric
+    executor: str = "local"  # "local" (forked workers) or "dask"
+    scheduler: str | None = None  # Dask scheduler address; None starts a LocalCluster
+    memory_limit_mb: float | None = None  # address-space limit per worker (RLIMIT_AS); None: off
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -71,6 +78,8 @@ class Experiment:
             problems.append("no worlds selected")
         if self.trials < 1:
             problems.append(f"trials must be >= 1, got {self.trials}")
+        elif self.trials > MAX_TRIALS:
+            problems.append(f"trials must be <= {MAX_TRIALS}, got {self.trials}")
         if self.time_limit is not None and not self.time_limit > 0:
             problems.append(f"time limit must be > 0 seconds, got {self.time_limit}")
         if self.max_iterations is not None and self.max_iterations < 1:
@@ -79,8 +88,16 @@ class Experiment:
             problems.append("give a time limit or an iteration budget (or both)")
         if self.seed < 0:
             problems.append(f"seed must be >= 0, got {self.seed}")
-        if self.grace < 0:
-            problems.append(f"grace must be >= 0, got {self.grace}")
+        if not (self.grace >= 0 and math.isfinite(self.grace)):
+            problems.append(f"grace must be a finite number of seconds >= 0, got {self.grace}")
+        if not (self.validation_resolution > 0 and math.isfinite(self.validation_resolution)):
+            problems.append(f"validation_resolution must be > 0 metres, got {self.validation_resolution}")
+        if self.jobs < 0:
+            problems.append(f"jobs must be >= 0 (0: one per core), got {self.jobs}")
+        if len(self.name) > MAX_NAME_LENGTH or not self.name.strip():
+            problems.append(f"name must be 1 to {MAX_NAME_LENGTH} characters, got {len(self.name)}")
+        problems += _vehicle_problems(self.vehicle)
+        problems += self._execution_problems()
         for kind, entries in (("planner", self.planners), ("world", self.worlds)):
             names = [e.name for e in entries]
             dupes = sorted({n for n in names if names.count(n) > 1})
@@ -88,6 +105,35 @@ class Experiment:
                 problems.append(f"{kind} {dupes[0]!r} appears twice: give each config a distinct label")
         if problems:
             raise ConfigError("; ".join(problems))
+
+    def _execution_problems(self) -> list[str]:
+        problems = []
+        if self.executor not in EXECUTORS:
+            problems.append(f"unknown executor {self.executor!r}; use one of: {', '.join(EXECUTORS)}")
+        if self.scheduler is not None and self.executor != "dask":
+            problems.append("a scheduler address needs the dask executor (--executor dask)")
+        if self.scheduler is not None and "://" not in self.scheduler:
+            problems.append(f"scheduler must be an address like tcp://HOST:8786, got {self.scheduler!r}")
+        mem = self.memory_limit_mb
+        if mem is not None and not (mem > 0 and math.isfinite(mem)):
+            problems.append(f"memory limit must be > 0 MB, got {mem}")
+        return problems
+
+
+def _vehicle_problems(vehicle: Vehicle) -> list[str]:
+    checks = (
+        ("safety_radius", 0.0, math.inf, "metres"),
+        ("max_pitch_deg", 0.0, 90.0, "degrees"),
+        ("max_yaw_deg", 0.0, 90.0, "degrees"),
+        ("speed", 0.0, math.inf, "m/s"),
+    )
+    problems = []
+    for name, low, high, unit in checks:
+        value = getattr(vehicle, name)
+        if not (low < value <= high and math.isfinite(value)):
+            bound = f"in (0, {high:g}]" if math.isfinite(high) else "> 0"
+            problems.append(f"[vehicle] {name} must be {bound} {unit}, got {value}")
+    return problems
 
 
 def parse_value(text: str) -> Any:
@@ -134,7 +180,7 @@ def _entries(raw: Any, kind: str) -> tuple[Entry, ...]:
 
 _TOP_KEYS = {
     "name", "planners", "worlds", "trials", "seed", "time_limit", "max_iterations", "vehicle",
-    "jobs", "grace", "validation_resolution", "metrics",
+    "jobs", "grace", "validation_resolution", "metrics", "executor", "scheduler", "memory_limit_mb",
 }
 
 
@@ -165,17 +211,32 @@ def experiment_from_dict(data: dict[str, Any], default_name: str = "run") -> Exp
         if key in data:
             kwargs[key] = _typed(data[key], float, key)
     for key in ("time_limit", "max_iterations"):  # "none" in TOML, null in a saved config.json
-        if data.get(key) in (None, "none"):
+        if key in data and data[key] in (None, "none"):  # absent: the default, not "no limit"
             kwargs[key] = None
+    if data.get("memory_limit_mb") not in (None, "none"):
+        kwargs["memory_limit_mb"] = _typed(data["memory_limit_mb"], float, "memory_limit_mb")
+    for key in ("executor", "scheduler"):
+        if data.get(key) is not None:
+            if not isinstance(data[key], str):
+                raise ConfigError(f"{key} must be a string, got {data[key]!r}")
+            kwargs[key] = data[key]
     if "vehicle" in data:
         if not isinstance(data["vehicle"], dict):
             raise ConfigError("[vehicle] must be a table")
-        try:
-            kwargs["vehicle"] = Vehicle(**{k: float(v) for k, v in data["vehicle"].items()})
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"[vehicle]: {exc}") from None
+        known = Vehicle.__dataclass_fields__
+        unknown_v = sorted(set(data["vehicle"]) - set(known))
+        if unknown_v:
+            raise ConfigError(f"[vehicle]: unknown key {unknown_v[0]!r}; known: {', '.join(known)}")
+        kwargs["vehicle"] = Vehicle(
+            **{k: _typed(v, float, f"[vehicle] {k}") for k, v in data["vehicle"].items()}
+        )
     if data.get("metrics") is not None:
-        kwargs["metrics"] = tuple(str(m) for m in data["metrics"])
+        metrics = data["metrics"]
+        if isinstance(metrics, str):
+            metrics = [metrics]
+        if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
+            raise ConfigError(f"metrics must be a list of metric ids, got {metrics!r}")
+        kwargs["metrics"] = tuple(metrics)
     return Experiment(**kwargs)
 
 

@@ -6,10 +6,13 @@ Every returned path is re-checked here with FCL, whatever the planner claims.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -19,7 +22,7 @@ import pandas as pd
 
 from bench import storage
 from bench.errors import ConfigError, UsageError
-from bench.executor import ForkExecutor, TrialOutcome, TrialTask
+from bench.executor import LocalExecutor, TrialOutcome, TrialSpec, TrialTask, address_space_mb
 from bench.experiment import Entry, Experiment
 from bench.metrics import MetricContext
 from bench.planner import Planner
@@ -30,6 +33,8 @@ from bench.status import PlanStatus
 from bench.world import World
 
 OPTIMUM_ID = "lattice_optimum"
+SYNC_INTERVAL_S = 0.05  # the journal is fsynced at most this often (every record is flushed)
+WORKER_HEADROOM_MB = 256  # a memory limit must leave a worker this much above what it inherits
 
 
 def trial_seeds(root_seed: int, trials: int) -> list[int]:
@@ -86,6 +91,8 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
             planners.append(PreparedPlanner(entry, planner, planner.get_params()))
         except UsageError as exc:
             problems.append(str(exc))
+        except Exception as exc:  # a plugin that fails on these parameters: still one line
+            problems.append(f"planner {entry.name!r} rejected its parameters {entry.params}: {_oneline(exc)}")
     worlds: list[PreparedWorld] = []
     for entry in exp.worlds:
         try:
@@ -96,11 +103,18 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
             worlds.append(PreparedWorld(entry, world, factory.get_params(), time.perf_counter() - t0))
         except UsageError as exc:
             problems.append(f"world {entry.name!r}: {exc}")
+        except Exception as exc:  # a plugin that fails on these parameters: still one line
+            problems.append(f"world {entry.name!r} failed to build with {entry.params}: {_oneline(exc)}")
     unknown_metrics = [m for m in (exp.metrics or ()) if m not in registry.metrics]
     problems += [f"unknown metric {m!r}; known: {', '.join(sorted(registry.metrics))}" for m in unknown_metrics]
     if problems:
         raise ConfigError(problems[0] if len(problems) == 1 else "\n".join(problems))
     return Campaign(exp, registry, worlds, planners, trial_seeds(exp.seed, exp.trials))
+
+
+def _oneline(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _problem_factory(pw: PreparedWorld, exp: Experiment, seed: int) -> Callable[[], Problem]:
@@ -146,8 +160,12 @@ class Runner:
         run_dir: Path,
         on_trial: Callable[[dict[str, Any]], None] | None = None,
         manifest_extra: dict[str, Any] | None = None,
+        plugin_files: tuple[str, ...] = (),
     ):
         self.c = campaign
+        self.plugin_files = plugin_files
+        self.remote = campaign.experiment.executor == "dask"  # workers prepare, not this process
+        self._guard = _InterruptGuard()
         self.run_dir = run_dir
         self.on_trial = on_trial or (lambda row: None)
         self.manifest_extra = manifest_extra or {}
@@ -177,7 +195,13 @@ class Runner:
                     if key in skip:
                         continue
                     info = {"world": pw, "planner": pp, "trial": trial, "seed": seed, "prepare_time_s": 0.0}
-                    out.append(TrialTask(key, pp.planner, _problem_factory(pw, exp, seed), hard, logs / f"{key}.log", info))
+                    spec = TrialSpec(
+                        key, pw.entry.id, pw.params, pp.entry.id, pp.params, seed,
+                        exp.time_limit, exp.max_iterations, vehicle, self.plugin_files,
+                    )
+                    out.append(TrialTask(
+                        key, pp.planner, _problem_factory(pw, exp, seed), hard, logs / f"{key}.log", info, spec,
+                    ))
         return out
 
     def prepare(self, tasks: list[TrialTask]) -> None:
@@ -188,7 +212,7 @@ class Runner:
             ident = (id(pw), id(pp))
             if ident not in done:
                 t0 = time.perf_counter()
-                if not pp.planner.capabilities.needs_fresh_process:
+                if not (pp.planner.capabilities.needs_fresh_process or self.remote):
                     pp.planner.prepare(task.make_problem())
                 done[ident] = time.perf_counter() - t0 + pw.build_time_s
                 self._optimum_for(pw, pp)
@@ -220,9 +244,10 @@ class Runner:
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.entry.name, pw.world, pw.world.summary(exp.vehicle.safety_radius))
-        journal = storage.Journal(self.run_dir)
+        journal = storage.Journal(self.run_dir, SYNC_INTERVAL_S)
         try:
-            ForkExecutor(exp.effective_jobs).run(tasks, lambda o: self._record(o, journal))
+            with self._guard.installed():
+                self._executor().run(tasks, lambda o: self._record(o, journal), journal.sync_if_due)
         finally:
             journal.close()
             man["end_time"] = storage.now_iso()
@@ -231,12 +256,25 @@ class Runner:
             self._drop_empty_logs()
         return trials
 
+    def _executor(self) -> Any:
+        exp = self.c.experiment
+        if self.remote:
+            from bench.dask_executor import DaskExecutor
+
+            return DaskExecutor(exp.scheduler, exp.effective_jobs, exp.memory_limit_mb)
+        return LocalExecutor(exp.effective_jobs, exp.memory_limit_mb)
+
     def _drop_empty_logs(self) -> None:
         for log in (self.run_dir / "logs").glob("*.log"):
             if log.stat().st_size == 0:
                 log.unlink()
 
     def _record(self, outcome: TrialOutcome, journal: storage.Journal) -> None:
+        """Validate, measure and journal one trial; a Ctrl-C waits until the record is written."""
+        with self._guard.critical():
+            self._record_unguarded(outcome, journal)
+
+    def _record_unguarded(self, outcome: TrialOutcome, journal: storage.Journal) -> None:
         task = outcome.task
         pw: PreparedWorld = task.info["world"]
         pp: PreparedPlanner = task.info["planner"]
@@ -263,8 +301,9 @@ class Runner:
             "success": bool(result.status is PlanStatus.EXACT and collision_free),
             "collision_free": bool(collision_free),
             "cpu_time_s": outcome.cpu_time_s,
-            "wall_time_s": outcome.wall_time_s,
-            "prepare_time_s": task.info["prepare_time_s"] + float(result.stats.get("compile_time_s", 0.0)),
+            "planning_time_s": outcome.wall_time_s,
+            "prepare_time_s": _prepare_time(outcome),
+            "compile_time_s": float(result.stats.get("compile_time_s", float("nan"))),
             "lattice_planner": bool(pp.planner.capabilities.lattice),
             "iterations": float(result.stats.get("iterations", float("nan"))),
         }
@@ -275,12 +314,102 @@ class Runner:
             except Exception as exc:  # a broken metric plugin must not lose the trial
                 message = (message + "; " if message else "") + f"metric {mid!r} failed: {exc}"
         optimum = pw.optimum_m.get(pp.entry.name, float("nan"))
-        length = row.get("path_length_m", float("nan"))
+        length = row.get("length_m", float("nan"))
         row["optimum_length_m"] = optimum
         row["gap_to_optimum"] = length / optimum - 1.0 if row["success"] and optimum > 0 else float("nan")
         row["error"] = message
         journal.append(row, result.path, result.progress)
         self.on_trial(row)
+
+
+def _prepare_time(outcome: TrialOutcome) -> float:
+    if outcome.prepare_time_s is not None:  # prepared by a remote worker
+        return outcome.prepare_time_s
+    return outcome.task.info["prepare_time_s"]
+
+
+class _InterruptGuard:
+    """Ctrl-C raises KeyboardInterrupt at once, except while a trial is being recorded: then it
+    is raised when the record is complete, so the journal never holds half a trial."""
+
+    def __init__(self) -> None:
+        self._critical = False
+        self._pending = False
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self._critical:
+            self._pending = True
+        else:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = signal.signal(signal.SIGINT, self._handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    @contextlib.contextmanager
+    def critical(self) -> Iterator[None]:
+        self._critical = True
+        try:
+            yield
+        finally:
+            self._critical = False
+        if self._pending:
+            self._pending = False
+            raise KeyboardInterrupt
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a campaign: finished trials are saved in `run_dir` and can be resumed."""
+
+    def __init__(self, run_dir: Path, done: int, total: int):
+        super().__init__(f"{done} of {total} trials finished and saved in {run_dir}")
+        self.run_dir, self.done, self.total = run_dir, done, total
+
+
+EXECUTION_KEYS = ("jobs", "executor", "scheduler", "memory_limit_mb")  # do not change results
+
+
+def check_execution(exp: Experiment) -> None:
+    """Problems with where and how trials would run, found before any trial starts."""
+    if exp.executor == "dask":
+        from bench.dask_executor import require_distributed
+
+        require_distributed()
+    if exp.memory_limit_mb is not None and exp.executor == "local":
+        need = address_space_mb() + WORKER_HEADROOM_MB
+        if exp.memory_limit_mb < need:
+            raise ConfigError(
+                f"memory limit {exp.memory_limit_mb:g} MB is below what a worker starts with "
+                f"({need - WORKER_HEADROOM_MB:.0f} MB of address space inherited from bench, plus "
+                f"{WORKER_HEADROOM_MB} MB to plan in): give at least {need:.0f} MB"
+            )
+
+
+def check_resumable(exp: Experiment, run_dir: Path) -> None:
+    """A results folder holds one experiment: resuming it with other settings is refused."""
+    config = run_dir / "config.json"
+    if not config.exists():
+        return
+    from bench.experiment import experiment_from_dict
+
+    try:
+        saved = experiment_from_dict(json.loads(config.read_text())).to_dict()
+    except (UsageError, ValueError) as exc:
+        raise ConfigError(f"cannot resume {run_dir}: its config.json is unreadable ({exc})") from None
+    mine = exp.to_dict()
+    changed = sorted(k for k in mine if k not in EXECUTION_KEYS and mine[k] != saved.get(k))
+    if changed:
+        raise ConfigError(
+            f"cannot resume {run_dir} with a different experiment ({changed[0]!r} differs from its "
+            "config.json): start a new run instead"
+        )
 
 
 def completed_keys(run_dir: Path) -> set[str]:
@@ -295,16 +424,34 @@ def run_experiment(
     on_trial: Callable[[dict[str, Any]], None] | None = None,
     on_start: Callable[[int], None] | None = None,
     plugins: list[dict[str, str]] | None = None,
+    plugin_files: tuple[str, ...] = (),
 ) -> tuple[Path, pd.DataFrame]:
+    """Run (or resume) a campaign; Ctrl-C raises `CampaignInterrupted` once everything is saved.
+
+    `plugin_files` are the plugin .py files that remote workers (Dask) must load to rebuild trials.
+    """
     campaign = prepare_campaign(exp, registry)
+    check_execution(exp)
     if resume is not None:
         if not (resume / storage.JOURNAL).exists():
             raise UsageError(f"nothing to resume in {resume} (no {storage.JOURNAL})")
+        check_resumable(exp, resume)
         run_dir, skip = resume, completed_keys(resume)
     else:
         run_dir, skip = storage.new_run_dir(results_root, exp.name), set()
-    runner = Runner(campaign, run_dir, on_trial, {"plugins": plugins or []})
+    files = tuple(str(Path(f).resolve()) for f in plugin_files)
+    runner = Runner(campaign, run_dir, on_trial, {"plugins": plugins or []}, files)
     tasks = runner.tasks(skip)
+    done = [0]
+
+    def counted(row: dict[str, Any]) -> None:
+        done[0] += 1
+        (on_trial or (lambda r: None))(row)
+
+    runner.on_trial = counted
     if on_start is not None:
         on_start(len(tasks))
-    return run_dir, runner.run(tasks, len(skip))
+    try:
+        return run_dir, runner.run(tasks, len(skip))
+    except KeyboardInterrupt:
+        raise CampaignInterrupted(run_dir, done[0] + len(skip), len(tasks) + len(skip)) from None

@@ -121,29 +121,21 @@ class Lattice:
         return out
 
     def _strip_max(self, dj: int) -> np.ndarray:
-        """Upper bound of the seabed under every edge (i, j) -> (i+1, j+dj), inflated by r.
+        """Upper bound of the seabed under every edge (i, j) -> (i+1, j+dj), grown by r.
 
         Shape (nx-1, ny); entries whose target row is off the lattice are +inf.
         """
-        hf = self.checker.heightfield
-        r = self.checker.radius
         nx, ny, _ = self.shape
         xs = self.origin[0] + np.arange(nx) * self.spacing[0]
         ys = self.origin[1] + np.arange(ny) * self.spacing[1]
-        cells = hf.cell_max
-        c0, _ = hf.cell_index(xs[:-1] - r, np.zeros(nx - 1))
-        c1, _ = hf.cell_index(xs[1:] + r, np.zeros(nx - 1))
-        col_max = np.stack([cells[:, a : b + 1].max(axis=1) for a, b in zip(c0, c1, strict=True)])
-        out = np.full((nx - 1, ny), np.inf)
         j = np.arange(ny)
         valid = (j + dj >= 0) & (j + dj < ny)
-        y_lo = np.minimum(ys[j[valid]], ys[j[valid] + dj]) - r
-        y_hi = np.maximum(ys[j[valid]], ys[j[valid] + dj]) + r
-        _, r0 = hf.cell_index(np.zeros(valid.sum()), y_lo)
-        _, r1 = hf.cell_index(np.zeros(valid.sum()), y_hi)
-        for col, (a, b) in zip(np.flatnonzero(valid), zip(r0, r1, strict=True), strict=True):
-            out[:, col] = col_max[:, a : b + 1].max(axis=1)
-        return out
+        y_other = ys[np.clip(j + dj, 0, ny - 1)]
+        x0, y0 = np.meshgrid(xs[:-1], np.minimum(ys, y_other), indexing="ij")
+        x1, y1 = np.meshgrid(xs[1:], np.maximum(ys, y_other), indexing="ij")
+        r = self.checker.radius
+        upper = self.checker.heightfield.max_in_boxes(x0 - r, x1 + r, y0 - r, y1 + r)
+        return np.where(valid[None, :], upper, np.inf)
 
     def edges_free(self, a_idx: np.ndarray, b_idx: np.ndarray) -> np.ndarray:
         """Both nodes exist and are free and the swept sphere between them is free."""

@@ -34,14 +34,14 @@ def _nan_row(*columns: str) -> dict[str, Any]:
 def length_metrics(ctx: MetricContext) -> dict[str, Any]:
     path = ctx.path
     if path is None or len(path) < 2:
-        row = _nan_row("path_length_m", "path_length_km", "straight_line_ratio")
+        row = _nan_row("length_m", "length_km", "straight_line_ratio")
         row["n_waypoints"] = 0 if path is None else len(path)
         return row
     length = path_length(path)
     straight = float(np.linalg.norm(ctx.problem.goal - ctx.problem.start))
     return {
-        "path_length_m": length,
-        "path_length_km": length / 1000.0,
+        "length_m": length,
+        "length_km": length / 1000.0,
         "n_waypoints": len(path),
         "straight_line_ratio": length / straight if straight > 0 else float("nan"),
     }
@@ -95,7 +95,7 @@ def bench_register_metrics() -> list[MetricSpec]:
             "length",
             length_metrics,
             "path length (m, km), waypoints, length / straight line",
-            ("path_length_m", "path_length_km", "n_waypoints", "straight_line_ratio"),
+            ("length_m", "length_km", "n_waypoints", "straight_line_ratio"),
         ),
         MetricSpec(
             "attitude",

@@ -11,6 +11,7 @@ import math
 import os
 import platform
 import subprocess
+import time
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -23,7 +24,7 @@ from bench.errors import UsageError
 from bench.world import World
 
 JOURNAL = "trials.jsonl"
-PATH_COLUMNS = ["run_key", "planner", "world", "trial", "seq", "x", "y", "z"]
+PATH_COLUMNS = ["run_key", "planner", "world", "trial", "index", "x", "y", "z"]
 PROGRESS_COLUMNS = ["run_key", "planner", "world", "trial", "iteration", "time_s", "best_cost"]
 _PACKAGES = ("seabench", "numpy", "ompl", "python-fcl", "trimesh", "pandas", "pluggy", "scipy", "pyarrow")
 
@@ -66,12 +67,19 @@ def _clean(value: Any) -> Any:
 
 
 class Journal:
-    def __init__(self, run_dir: Path):
+    """Append-only trial records. Each record is written and flushed before the trial is reported,
+    so `kill -9` of `bench run` loses nothing finished; fsync (protection against a machine crash)
+    runs at most every `sync_interval_s`, when the executor is idle (`sync_if_due`), and at close."""
+
+    def __init__(self, run_dir: Path, sync_interval_s: float = 0.05):
         self.path = run_dir / JOURNAL
         torn = self.path.exists() and self.path.stat().st_size > 0 and not self.path.read_bytes().endswith(b"\n")
         self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (lives for the run)
         if torn:  # a record cut short by a kill: end it so the next one starts on its own line
             self._fh.write("\n")
+        self.sync_interval_s = sync_interval_s
+        self._synced_at = time.monotonic()
+        self._dirty = False
 
     def append(self, row: dict[str, Any], path: np.ndarray | None, progress: pd.DataFrame | None) -> None:
         record = {
@@ -83,10 +91,22 @@ class Journal:
         }
         self._fh.write(json.dumps(record, default=_jsonable) + "\n")
         self._fh.flush()
+        self._dirty = True
+        self.sync_if_due()
+
+    def sync_if_due(self) -> None:
+        if self._dirty and time.monotonic() - self._synced_at >= self.sync_interval_s:
+            self.sync()
+
+    def sync(self) -> None:
         os.fsync(self._fh.fileno())
+        self._synced_at, self._dirty = time.monotonic(), False
 
     def close(self) -> None:
-        self._fh.close()
+        if not self._fh.closed:
+            self._fh.flush()
+            self.sync()
+            self._fh.close()
 
 
 def read_journal(run_dir: Path) -> list[dict[str, Any]]:
@@ -112,8 +132,8 @@ def finalize(run_dir: Path) -> pd.DataFrame:
     for r in order:
         row = r["row"]
         ident = [row["run_key"], row["planner"], row["world"], row["trial"]]
-        for seq, (x, y, z) in enumerate(r["path"] or []):
-            path_rows.append([*ident, seq, x, y, z])
+        for index, (x, y, z) in enumerate(r["path"] or []):
+            path_rows.append([*ident, index, x, y, z])
         prog = r["progress"]
         if prog:
             for it, t, c in zip(prog["iteration"], prog["time_s"], prog["best_cost"], strict=True):
@@ -123,10 +143,10 @@ def finalize(run_dir: Path) -> pd.DataFrame:
         {"iteration": float, "time_s": float, "best_cost": float}
     )
     if not trials.empty:
-        _write_table(trials, run_dir / "trials.parquet")
-        tmp = run_dir / "trials.csv.tmp"
+        _write_table(trials, run_dir / "runs.parquet")
+        tmp = run_dir / "runs.csv.tmp"
         trials.to_csv(tmp, index=False)
-        os.replace(tmp, run_dir / "trials.csv")
+        os.replace(tmp, run_dir / "runs.csv")
     _write_table(paths, run_dir / "paths.parquet")
     _write_table(progress, run_dir / "progress.parquet")
     return trials
@@ -154,12 +174,12 @@ def load_trials(run_dir: Path) -> pd.DataFrame:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise UsageError(f"results folder not found: {run_dir}")
-    table = run_dir / "trials.parquet"
+    table = run_dir / "runs.parquet"
     if table.exists():
         return pd.read_parquet(table)
     if (run_dir / JOURNAL).exists():
         return finalize(run_dir)
-    raise UsageError(f"{run_dir} holds no trials (no trials.parquet or {JOURNAL})")
+    raise UsageError(f"{run_dir} holds no trials (no runs.parquet or {JOURNAL})")
 
 
 def manifest(root_seed: int, trial_seeds: list[int], plugins: list[dict[str, str]]) -> dict[str, Any]:

@@ -15,7 +15,7 @@ def table2(trials: pd.DataFrame) -> pd.DataFrame:
 
     `Average` is over successful trials only; the summary's success rate says how many there were.
     """
-    ok = trials.assign(length_km=trials["path_length_km"].where(trials["success"]))
+    ok = trials.assign(length_km=trials["length_km"].where(trials["success"]))
     wide = ok.pivot_table(
         index=["world", "planner"], columns="trial", values="length_km", aggfunc="first", dropna=False
     )
@@ -28,7 +28,7 @@ def table2(trials: pd.DataFrame) -> pd.DataFrame:
 def summary(trials: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (world, planner), g in trials.groupby(["world", "planner"], sort=False):
-        lengths = g.loc[g["success"], "path_length_km"].astype(float)
+        lengths = g.loc[g["success"], "length_km"].astype(float)
         gap = g.loc[g["success"], "gap_to_optimum"].astype(float) if "gap_to_optimum" in g else pd.Series(dtype=float)
         rows.append(
             {
@@ -40,7 +40,7 @@ def summary(trials: pd.DataFrame) -> pd.DataFrame:
                 "std_km": lengths.std(ddof=1) if len(lengths) > 1 else np.nan,
                 "best_km": lengths.min(),
                 "median_km": lengths.median(),
-                "median_time_s": g["wall_time_s"].median(),
+                "median_time_s": g["planning_time_s"].median(),
                 "mean_gap_to_optimum": gap.mean() if gap.notna().any() else np.nan,
             }
         )

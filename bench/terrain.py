@@ -53,6 +53,21 @@ class Heightfield:
         j = np.clip(np.searchsorted(self.y, py, side="right") - 1, 0, len(self.y) - 2)
         return i, j
 
+    def max_in_boxes(
+        self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray
+    ) -> np.ndarray:
+        """Upper bound of the surface over each box [x0, x1] x [y0, y1]: the highest vertex of
+        every cell the box touches. Vectorised over boxes; the loop is over the few cells per box."""
+        i0, j0 = self.cell_index(np.asarray(x0, float), np.asarray(y0, float))
+        i1, j1 = self.cell_index(np.asarray(x1, float), np.asarray(y1, float))
+        out = np.full(np.shape(i0), -np.inf)
+        cells = self.cell_max
+        for di in range(int((i1 - i0).max(initial=0)) + 1):
+            ii = np.minimum(i0 + di, i1)
+            for dj in range(int((j1 - j0).max(initial=0)) + 1):
+                np.maximum(out, cells[np.minimum(j0 + dj, j1), ii], out=out)
+        return out
+
     def height_at(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Surface height on the mesh triangles; outside the grid the edge is extended flat."""
         px = np.clip(np.asarray(px, float), self.x[0], self.x[-1])

@@ -41,7 +41,7 @@ def test_run_prints_table2_and_results_line(tmp_path):
     last = out.strip().splitlines()[-1]
     assert last.startswith("Results: ")
     run_dir = tmp_path / last.removeprefix("Results: ").strip()
-    trials = pd.read_parquet(run_dir / "trials.parquet")
+    trials = pd.read_parquet(run_dir / "runs.parquet")
     assert len(trials) == 6 and trials.success.all()
 
 
@@ -91,7 +91,7 @@ def test_experiment_file_with_cli_override(tmp_path):
     assert proc.returncode == 0, proc.stderr
     run_dir = tmp_path / proc.stdout.strip().splitlines()[-1].removeprefix("Results: ").strip()
     assert run_dir.name.endswith("-mine")
-    trials = pd.read_parquet(run_dir / "trials.parquet")
+    trials = pd.read_parquet(run_dir / "runs.parquet")
     assert sorted(trials.planner.unique()) == ["rand", "t_over"] and trials.trial.max() == 2
     assert '"seed": 3' in trials.world_params.iloc[0]
 
@@ -105,13 +105,17 @@ def test_list_shows_builtins_with_sources_and_params(tmp_path):
 
 
 def test_world_show_and_export(tmp_path):
-    proc = bench("world", "show", "paper", "--export", "seabed.stl", cwd=tmp_path, env={"COLUMNS": "200"})
+    proc = bench("world", "show", "paper", "--world-param", "seed=2", "--export", "seabed.stl",
+                 cwd=tmp_path, env={"COLUMNS": "200"})
     assert proc.returncode == 0, proc.stderr
     assert "free_node_fraction" in proc.stdout and "straight_line_m" in proc.stdout
     import trimesh
 
     mesh = trimesh.load(tmp_path / "seabed.stl", force="mesh")
     assert len(mesh.faces) > 1000
+    # the same world frame (metres) as the stored paths: the paper's 22 km x 20 km box from O
+    assert abs(mesh.bounds[0][:2]).max() < 1e-6
+    assert abs(mesh.bounds[1][:2] - [22000.0, 20000.0]).max() < 1e-6
 
 
 def test_plugin_that_raises_at_import_is_one_line(tmp_path):

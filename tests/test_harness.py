@@ -78,8 +78,8 @@ def test_same_seed_same_result_whatever_ran_before(registry, tmp_path):
     _, second = run_experiment(
         _exp("t_over", "t_random", trials=3, jobs=2, name="b"), registry, tmp_path / "b"
     )
-    a = first.set_index("seed").path_length_m
-    b = second[second.planner == "t_random"].set_index("seed").path_length_m
+    a = first.set_index("seed").length_m
+    b = second[second.planner == "t_random"].set_index("seed").length_m
     pd.testing.assert_series_equal(a.sort_index(), b.sort_index())
     assert a.nunique() == 3  # the seed really changes the path
 
@@ -89,8 +89,8 @@ def test_results_folder_contents(registry, tmp_path):
     for name in (
         "config.json",
         "manifest.json",
-        "trials.parquet",
-        "trials.csv",
+        "runs.parquet",
+        "runs.csv",
         "paths.parquet",
         "progress.parquet",
         "trials.jsonl",
@@ -98,9 +98,9 @@ def test_results_folder_contents(registry, tmp_path):
         "worlds/test_hills.json",
     ):
         assert (run_dir / name).exists(), name
-    table = pd.read_parquet(run_dir / "trials.parquet")
+    table = pd.read_parquet(run_dir / "runs.parquet")
     assert len(table) == 4 and set(table.trial) == {1, 2}
-    np.testing.assert_allclose(table.path_length_km * 1000, table.path_length_m)
+    np.testing.assert_allclose(table.length_km * 1000, table.length_m)
     logs = list((run_dir / "logs").glob("*.log"))
     assert logs and all(
         "debug noise" in p.read_text() for p in logs
@@ -117,8 +117,8 @@ def test_resume_runs_only_missing_trials(registry, tmp_path):
     _, resumed = run_experiment(exp, registry, tmp_path, resume=run_dir)
     assert len(resumed) == 3 and resumed.run_key.is_unique
     pd.testing.assert_frame_equal(
-        full.sort_values("trial")[["seed", "path_length_m"]].reset_index(drop=True),
-        resumed.sort_values("trial")[["seed", "path_length_m"]].reset_index(drop=True),
+        full.sort_values("trial")[["seed", "length_m"]].reset_index(drop=True),
+        resumed.sort_values("trial")[["seed", "length_m"]].reset_index(drop=True),
     )
 
 

@@ -52,7 +52,7 @@ def test_log_parses_into_the_same_runs(results_dir: Path, tmp_path: Path) -> Non
     log = export_ompl(results_dir, "ompl-log", tmp_path / "bench.log")
     conn = _parse(log, tmp_path / "parsed.db")
     runs = _runs(conn)
-    trials = pd.read_parquet(results_dir / "trials.parquet").sort_values(["planner", "trial"])
+    trials = pd.read_parquet(results_dir / "runs.parquet").sort_values(["planner", "trial"])
     assert len(runs) == len(trials)
     assert runs.groupby("planner").size().to_dict() == trials.groupby("planner").size().to_dict()
     for (_, run), (_, trial) in zip(runs.iterrows(), trials.iterrows(), strict=True):
@@ -60,8 +60,8 @@ def test_log_parses_into_the_same_runs(results_dir: Path, tmp_path: Path) -> Non
         assert int(run["seed"]) == int(trial["seed"])
         assert bool(run["solved"]) == bool(trial["success"])
         assert STATUSES[int(run["status"])] == trial["status"]
-        assert _close(run["time"], trial["wall_time_s"])
-        assert _close(run["solution_length"], trial["path_length_m"])
+        assert _close(run["time"], trial["planning_time_s"])
+        assert _close(run["solution_length"], trial["length_m"])
         assert _close(run["cpu_time"], trial["cpu_time_s"])
         assert _close(run["solution_clearance"], trial["min_clearance_m"])
     enums = conn.execute("SELECT description FROM enums WHERE name='status' ORDER BY value")
@@ -124,7 +124,7 @@ def test_db_equals_ompl_script_output(results_dir: Path, tmp_path: Path) -> None
             "plannerConfigs ON plannerid = plannerConfigs.id GROUP BY name"
         )
     )
-    trials = pd.read_parquet(results_dir / "trials.parquet")
+    trials = pd.read_parquet(results_dir / "runs.parquet")
     assert solved == pytest.approx(trials.groupby("planner")["success"].mean().to_dict())
     export_ompl(results_dir, "ompl-db", db)  # overwriting must not append a second experiment
     assert sqlite3.connect(db).execute("SELECT COUNT(*) FROM experiments").fetchone() == (1,)
@@ -135,7 +135,7 @@ def test_several_worlds_give_one_log_each(tmp_path: Path) -> None:
     b = write_results(tmp_path / "b", planners=["aco"], trials=3, world_label="paper-2")
     both = tmp_path / "both"
     shutil.copytree(a, both)
-    for name in ("trials", "paths", "progress"):
+    for name in ("runs", "paths", "progress"):
         frames = [pd.read_parquet(d / f"{name}.parquet") for d in (a, b)]
         frames[1]["run_key"] = frames[1]["run_key"] + "b"  # distinct worlds, distinct trials
         pd.concat(frames).to_parquet(both / f"{name}.parquet")
@@ -151,9 +151,9 @@ def test_several_worlds_give_one_log_each(tmp_path: Path) -> None:
 
 def test_huge_seeds_stay_exact(results_dir: Path, tmp_path: Path) -> None:
     run = shutil.copytree(results_dir, tmp_path / "run")
-    trials = pd.read_parquet(run / "trials.parquet")
+    trials = pd.read_parquet(run / "runs.parquet")
     trials["seed"] = trials["seed"].astype(np.uint64) + np.uint64(2**63)
-    trials.to_parquet(run / "trials.parquet")
+    trials.to_parquet(run / "runs.parquet")
     conn = _parse(export_ompl(run, "ompl-log", tmp_path / "x.log"), tmp_path / "x.db")
     got = sorted(int(s) for s in _runs(conn)["seed"])
     assert got == sorted(int(s) for s in trials["seed"])
@@ -165,5 +165,5 @@ def test_bad_input_is_a_usage_error(results_dir: Path, tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="does not exist"):
         export_ompl(tmp_path / "nope", "ompl-log", tmp_path / "x.log")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(UsageError, match="trials.parquet is missing"):
+    with pytest.raises(UsageError, match="runs.parquet is missing"):
         export_ompl(tmp_path / "empty", "ompl-db", tmp_path / "x.db")

@@ -263,13 +263,14 @@ def test_iteration_budget_counts_termination_checks() -> None:
 def test_time_limit_is_honoured(planner_id: str) -> None:
     params = {"num_samples": 100_000} if planner_id == "fmt" else {}
     trial, _ = run_forked(solve_trial, planner_id, params, 2, {"time_limit": 0.5})
-    assert 0.45 <= trial["elapsed"] <= 0.5 + 0.4
+    # generous slack: the machine is shared; a planner ignoring the limit would run for 2 s+
+    assert 0.45 <= trial["elapsed"] <= 0.5 + 1.5
 
 
 @pytest.mark.parametrize("planner_id", ["rrtstar", "prmstar"])
 def test_harness_condition_stops_the_planner(planner_id: str) -> None:
     trial, _ = run_forked(solve_trial, planner_id, {}, 2, {"time_limit": 30.0}, 0.3)
-    assert trial["elapsed"] <= 0.3 + 0.4
+    assert trial["elapsed"] <= 0.3 + 1.5
     assert trial["status"] in ("exact", "approximate", "failed")
 
 

@@ -72,10 +72,14 @@ def test_a12_against_pairs(a: list[float], b: list[float]) -> None:
     )
 
 
+_cents = st.integers(100, 5000).map(lambda v: v / 100)
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.lists(
-        st.tuples(st.floats(1, 50), st.floats(1, 50), st.booleans(), st.booleans()),
+        # costs on a 0.01 grid: a stand-in of 1e12 keeps their differences exact in floating point
+        st.tuples(_cents, _cents, st.booleans(), st.booleans()),
         min_size=6,
         max_size=12,
     )
@@ -116,15 +120,15 @@ def test_bootstrap_is_seeded_and_close_to_scipy() -> None:
 
 
 def test_table2_holds_each_trial(run: Path) -> None:
-    trials = pd.read_parquet(run / "trials.parquet")
+    trials = pd.read_parquet(run / "runs.parquet")
     t2 = table2(load_results([run]).trials, "paper")
     assert list(t2.columns[:3]) == ["1 time", "2 times", "3 times"]
     for row in trials.itertuples():
         cell = t2.loc[row.planner, "1 time" if row.trial == 1 else f"{row.trial} times"]
-        assert (cell == pytest.approx(row.path_length_km)) if row.success else np.isnan(cell)
+        assert (cell == pytest.approx(row.length_km)) if row.success else np.isnan(cell)
     ok = trials[trials["success"]]
     assert t2["Average"].to_dict() == pytest.approx(
-        ok.groupby("planner")["path_length_km"].mean().to_dict()
+        ok.groupby("planner")["length_km"].mean().to_dict()
     )
     n_aco = int(trials.loc[trials["planner"] == "aco", "success"].sum())
     assert t2.loc["aco", "Successes"] == f"{n_aco}/8"
@@ -133,12 +137,12 @@ def test_table2_holds_each_trial(run: Path) -> None:
 def test_summary_counts_failures_and_gap(run: Path) -> None:
     trials = load_results([run]).trials
     s = rs.summarise(trials).set_index("planner")
-    raw = pd.read_parquet(run / "trials.parquet")
+    raw = pd.read_parquet(run / "runs.parquet")
     failed = raw[~raw["success"]].groupby("planner").size()
     assert (s["trials"] - s["successes"]).loc[failed.index].tolist() == failed.tolist()
     assert "timeout 2" in s.loc["rrtstar", "failures"]
-    opt = raw.query("planner == 'lattice_optimum' and success")["path_length_km"].min()
-    mean_pso = raw.query("planner == 'aco_pso' and success")["path_length_km"].mean()
+    opt = raw.query("planner == 'lattice_optimum' and success")["length_km"].min()
+    mean_pso = raw.query("planner == 'aco_pso' and success")["length_km"].mean()
     assert s.loc["aco_pso", "gap_to_optimum_pct"] == pytest.approx(100 * (mean_pso / opt - 1))
     assert s.loc["lattice_optimum", "gap_to_optimum_pct"] == pytest.approx(0)
 
@@ -157,9 +161,9 @@ def test_runs_combine_with_seed_pairing_and_relabelling(tmp_path: Path) -> None:
     a = write_results(tmp_path / "a", planners=["aco", "lattice_optimum"], trials=6)
     b = write_results(tmp_path / "b", planners=["rrtstar"], trials=6)  # same root seed
     c = write_results(tmp_path / "c", planners=["aco"], trials=6, root_seed=99)
-    trials = pd.read_parquet(c / "trials.parquet")
+    trials = pd.read_parquet(c / "runs.parquet")
     trials["planner_params"] = '{"n_ants": 10}'  # a second aco configuration under the same label
-    trials.to_parquet(c / "trials.parquet")
+    trials.to_parquet(c / "runs.parquet")
     results = load_results([a, b, c])
     assert sorted(results.trials["planner"].unique()) == [
         "aco",
@@ -178,7 +182,7 @@ def test_runs_combine_with_seed_pairing_and_relabelling(tmp_path: Path) -> None:
 
 def test_repeated_folder_is_counted_once(run: Path) -> None:
     results = load_results([run, run])
-    assert len(results.trials) == len(pd.read_parquet(run / "trials.parquet"))
+    assert len(results.trials) == len(pd.read_parquet(run / "runs.parquet"))
     assert any("kept once" in n for n in results.notes)
 
 
@@ -211,7 +215,7 @@ def test_best_path_is_the_shortest_trial(run: Path) -> None:
     t = results.trials.query("planner == 'aco_pso' and success")
     best = paths["aco_pso"]["best"]
     length = np.linalg.norm(np.diff(best, axis=0), axis=1).sum() / 1000
-    assert length == pytest.approx(t["path_length_km"].min())
+    assert length == pytest.approx(t["length_km"].min())
     assert set(paths) == {"aco", "aco_pso", "lattice_optimum", "rrtstar"}
 
 
@@ -242,10 +246,10 @@ def test_bad_folders_are_usage_errors(tmp_path: Path, run: Path) -> None:
     with pytest.raises(UsageError, match="not a results folder"):
         build_report([tmp_path / "empty"])
     broken = shutil.copytree(run, tmp_path / "broken", ignore=shutil.ignore_patterns("report*"))
-    (broken / "trials.parquet").write_bytes(b"not parquet")
+    (broken / "runs.parquet").write_bytes(b"not parquet")
     with pytest.raises(UsageError, match="corrupt"):
         build_report([broken])
-    pd.read_parquet(run / "trials.parquet").iloc[:0].to_parquet(broken / "trials.parquet")
+    pd.read_parquet(run / "runs.parquet").iloc[:0].to_parquet(broken / "runs.parquet")
     with pytest.raises(UsageError, match="no trials"):
         build_report([broken])
     with pytest.raises(UsageError, match="at least one"):

@@ -196,7 +196,8 @@ def test_paper_exact_lattice_optimum(paper: World) -> None:
 def test_paper_detour_holds_for_every_seed(seed: int) -> None:
     world = PaperWorld(seed=seed).build()
     assert straight_line_margin(world) < 0.0
-    optimum = conservative_forward_optimum(world)
+    # the exact lattice test: the cautious search can miss a narrow but real passage
+    optimum = exact_forward_optimum(world)
     straight = float(np.linalg.norm(world.goal - world.start))
     assert 1.05 <= optimum / straight <= 1.35, (seed, optimum / straight)
 

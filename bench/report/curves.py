@@ -77,15 +77,15 @@ def _best_so_far(samples: pd.DataFrame, axis: str, grid: np.ndarray) -> np.ndarr
 def representative_paths(results: Results, world: str) -> dict[str, dict[str, np.ndarray]]:
     """Each planner's shortest and median successful path ({'best': (N,3), 'median': (N,3)})."""
     t = results.trials
-    ok = t[(t["world"] == world) & t["success"] & t["path_length_km"].notna()]
+    ok = t[(t["world"] == world) & t["success"] & t["length_km"].notna()]
     paths = results.paths
     out: dict[str, dict[str, np.ndarray]] = {}
     for planner, g in ok.groupby("planner", sort=False):
-        g = g.sort_values(["path_length_km", "trial"], kind="stable")
+        g = g.sort_values(["length_km", "trial"], kind="stable")
         picks = {"best": g["run_key"].iloc[0], "median": g["run_key"].iloc[(len(g) - 1) // 2]}
         found = {}
         for name, key in picks.items():
-            rows = paths[paths["run_key"] == key].sort_values("seq")
+            rows = paths[paths["run_key"] == key].sort_values("index")
             if len(rows):
                 found[name] = rows[["x", "y", "z"]].to_numpy(float)
         if found:

@@ -13,7 +13,7 @@ import pandas as pd
 from bench.errors import UsageError
 
 TRIAL_COLUMNS = ("run_key", "planner", "planner_id", "world", "trial", "seed", "status", "success")
-PATH_COLUMNS = ("run_key", "seq", "x", "y", "z")
+PATH_COLUMNS = ("run_key", "index", "x", "y", "z")
 PROGRESS_COLUMNS = ("run_key", "iteration", "time_s", "best_cost")
 WORLD_ARRAYS = ("x", "y", "z", "bounds", "start", "goal")
 
@@ -96,7 +96,7 @@ def load_one(results_dir: Path) -> Results:
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
         raise UsageError(f"results folder {results_dir} does not exist")
-    trials = _read_table(results_dir / "trials.parquet", TRIAL_COLUMNS)
+    trials = _read_table(results_dir / "runs.parquet", TRIAL_COLUMNS)
     if trials.empty:
         raise UsageError(f"{results_dir} holds no trials: the run recorded nothing to report")
     paths = _read_table(results_dir / "paths.parquet", PATH_COLUMNS, optional=True)
@@ -169,7 +169,7 @@ def combine(parts: list[Results]) -> Results:
     keys = set(trials["run_key"])
     paths = pd.concat([p.paths for p in parts], ignore_index=True)
     progress = pd.concat([p.progress for p in parts], ignore_index=True)
-    paths = paths[paths["run_key"].isin(keys)].drop_duplicates(["run_key", "seq"])
+    paths = paths[paths["run_key"].isin(keys)].drop_duplicates(["run_key", "index"])
     progress = progress[progress["run_key"].isin(keys)].drop_duplicates()
     sources = [s for p in parts for s in p.sources]
     return Results(trials, paths, progress, worlds, sources, notes)
@@ -198,13 +198,13 @@ def _normalise(trials: pd.DataFrame) -> pd.DataFrame:
     """Types the report relies on, and a per-(world, planner) trial number across folders."""
     trials = trials.copy()
     trials["success"] = trials["success"].fillna(False).astype(bool)
-    for col in ("path_length_m", "path_length_km", "wall_time_s", "cpu_time_s", "gap_to_optimum",
+    for col in ("length_m", "length_km", "planning_time_s", "cpu_time_s", "gap_to_optimum",
                 "iterations", "prepare_time_s"):
         if col not in trials.columns:
             trials[col] = np.nan
         trials[col] = pd.to_numeric(trials[col], errors="coerce")
-    missing_km = trials["path_length_km"].isna() & trials["path_length_m"].notna()
-    trials.loc[missing_km, "path_length_km"] = trials.loc[missing_km, "path_length_m"] / 1000.0
+    missing_km = trials["length_km"].isna() & trials["length_m"].notna()
+    trials.loc[missing_km, "length_km"] = trials.loc[missing_km, "length_m"] / 1000.0
     trials["source_trial"] = trials["trial"].astype(int)
     order = {s: i for i, s in enumerate(dict.fromkeys(trials["source"]))}
     trials["_src"] = trials["source"].map(order)

@@ -47,7 +47,7 @@ def _box(ax: plt.Axes, trials: pd.DataFrame, planners: list[str], column: str,
 
 def length_box(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -> plt.Figure:
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    _box(ax, trials, planners, "path_length_km", True, colour)
+    _box(ax, trials, planners, "length_km", True, colour)
     ax.set_ylabel("path length (km), successful trials")
     ax.set_title("Path length per planner")
     return fig
@@ -55,8 +55,8 @@ def length_box(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]
 
 def time_box(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -> plt.Figure:
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    _box(ax, trials, planners, "wall_time_s", False, colour)
-    times = trials["wall_time_s"].dropna()
+    _box(ax, trials, planners, "planning_time_s", False, colour)
+    times = trials["planning_time_s"].dropna()
     if len(times) and times.min() > 0 and times.max() / times.min() > 100:
         ax.set_yscale("log")
     ax.set_ylabel("planning wall time (s), all trials")
@@ -85,7 +85,7 @@ def scatter(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) -
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for p in planners:
         g = trials[(trials["planner"] == p) & trials["success"]]
-        ax.scatter(g["wall_time_s"], g["path_length_km"], s=18, color=colour[p], label=p)
+        ax.scatter(g["planning_time_s"], g["length_km"], s=18, color=colour[p], label=p)
     ax.set_xlabel("planning wall time (s)")
     ax.set_ylabel("path length (km)")
     ax.set_title("Cost against time (successful trials)")

@@ -61,7 +61,7 @@ def _scatter(trials: pd.DataFrame, planners: list[str], colour: dict[str, str]) 
     fig = go.Figure()
     for p in planners:
         g = trials[(trials["planner"] == p) & trials["success"]]
-        fig.add_trace(go.Scatter(x=g["wall_time_s"], y=g["path_length_km"], mode="markers",
+        fig.add_trace(go.Scatter(x=g["planning_time_s"], y=g["length_km"], mode="markers",
                                  name=p, marker={"color": colour[p], "size": 8},
                                  text=[f"trial {t}" for t in g["trial"]]))
     fig.update_layout(title="Cost against time (successful trials)",
@@ -99,9 +99,9 @@ def world_figures(results: Results, world: str) -> dict[str, go.Figure]:
     planners = results.planners_on(world)
     colour = colours(planners)
     figs = {
-        "length": _box(trials, planners, colour, "path_length_km", True,
+        "length": _box(trials, planners, colour, "length_km", True,
                        "Path length per planner (successful trials)", "path length (km)"),
-        "time": _box(trials, planners, colour, "wall_time_s", False,
+        "time": _box(trials, planners, colour, "planning_time_s", False,
                      "Planning time per planner (all trials)", "wall time (s)"),
         "scatter": _scatter(trials, planners, colour),
     }

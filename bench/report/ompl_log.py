@@ -40,12 +40,12 @@ RUN_PROPERTIES: list[tuple[str, str, Any]] = [
     ("prepare time", "REAL", "prepare_time_s"),
     ("seed", "INTEGER", "seed"),
     ("solution clearance", "REAL", "min_clearance_m"),
-    ("solution length", "REAL", "path_length_m"),
+    ("solution length", "REAL", "length_m"),
     ("solution segments", "INTEGER", lambda r: r["n_waypoints"] - 1 if r["n_waypoints"] else None),
     ("solved", "BOOLEAN", "success"),
     ("status", "ENUM", lambda r: STATUSES.index(str(r["status"]))),
     ("straight line ratio", "REAL", "straight_line_ratio"),
-    ("time", "REAL", "wall_time_s"),
+    ("time", "REAL", "planning_time_s"),
     ("total turn", "REAL", "total_turn_deg"),
     ("trial", "INTEGER", "trial"),
     ("yaw within limit", "BOOLEAN", "yaw_within_limit"),
@@ -129,7 +129,7 @@ def _total_seconds(manifest: dict[str, Any], trials: pd.DataFrame) -> float:
     try:
         return (datetime.fromisoformat(str(end)) - datetime.fromisoformat(str(start))).total_seconds()
     except ValueError:
-        return float(trials["wall_time_s"].sum(skipna=True))
+        return float(trials["planning_time_s"].sum(skipna=True))
 
 
 def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> list[str]:

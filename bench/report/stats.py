@@ -112,7 +112,7 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (world, planner), g in trials.groupby(["world", "planner"], sort=False):
         ok = g["success"].to_numpy(bool)
-        km = g.loc[ok, "path_length_km"].to_numpy(float)
+        km = g.loc[ok, "length_km"].to_numpy(float)
         low, high = wilson_interval(int(ok.sum()), len(g))
         ci_low, ci_high = bootstrap_mean_ci(km)
         failures = g.loc[~ok, "status"].astype(str).value_counts()
@@ -123,7 +123,7 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
             "mean_km": _stat(np.mean, km), "std_km": _stat(lambda v: np.std(v, ddof=1), km, 2),
             "median_km": _stat(np.median, km), "best_km": _stat(np.min, km),
             "worst_km": _stat(np.max, km), "mean_ci_low_km": ci_low, "mean_ci_high_km": ci_high,
-            "median_time_s": _stat(np.median, g["wall_time_s"].dropna().to_numpy(float)),
+            "median_time_s": _stat(np.median, g["planning_time_s"].dropna().to_numpy(float)),
             "median_cpu_time_s": _stat(np.median, g["cpu_time_s"].dropna().to_numpy(float)),
         })
     summary = pd.DataFrame(rows)
@@ -139,7 +139,7 @@ def lattice_optimum_km(trials: pd.DataFrame, world: str) -> float:
     """Shortest successful `lattice_optimum` length on a world (NaN when it did not run)."""
     rows = trials[(trials["world"] == world) & (trials["planner_id"] == "lattice_optimum")
                   & trials["success"]]
-    return float(rows["path_length_km"].min()) if len(rows) else float("nan")
+    return float(rows["length_km"].min()) if len(rows) else float("nan")
 
 
 def _gaps(trials: pd.DataFrame, summary: pd.DataFrame) -> np.ndarray:
@@ -155,7 +155,7 @@ def _shares_seeds(ga: pd.DataFrame, gb: pd.DataFrame) -> bool:
 
 
 def compare(
-    trials: pd.DataFrame, metric: str = "path_length_km", world_col: str = "world"
+    trials: pd.DataFrame, metric: str = "length_km", world_col: str = "world"
 ) -> pd.DataFrame:
     """All planner pairs per world: Wilcoxon when seeds match one to one, Mann-Whitney otherwise.
 

@@ -90,8 +90,8 @@ def _trial_row(world: dict, planner: str, trial: int, seed: int, rng: np.random.
     wall = float("nan") if status == "timeout" else wall * rng.uniform(0.9, 1.2)
     return {
         "status": status, "success": status == "exact", "collision_free": path is not None,
-        "path_length_m": length, "path_length_km": length / 1000.0,
-        "cpu_time_s": wall * 0.98, "wall_time_s": wall, "prepare_time_s": 1.3,
+        "length_m": length, "length_km": length / 1000.0,
+        "cpu_time_s": wall * 0.98, "planning_time_s": wall, "prepare_time_s": 1.3,
         "n_waypoints": 0 if path is None else len(path),
         "min_clearance_m": float("nan") if path is None else float(rng.uniform(150, 250)),
         "max_pitch_deg": float(pitch.max()) if pitch.size else float("nan"),
@@ -133,15 +133,15 @@ def write_results(out: Path, planners: list[str] | None = None, trials: int = 8,
             rows.append(row)
             ident = {"run_key": key, "planner": planner, "world": world_label, "trial": trial}
             if path is not None:
-                path_rows.append(pd.DataFrame({**ident, "seq": np.arange(len(path)),
+                path_rows.append(pd.DataFrame({**ident, "index": np.arange(len(path)),
                                                "x": path[:, 0], "y": path[:, 1], "z": path[:, 2]}))
             if status != "timeout":
-                prog = _progress(kind, row["path_length_m"], not failed, rng)
+                prog = _progress(kind, row["length_m"], not failed, rng)
                 progress_rows.append(prog.assign(**ident))
     frame = pd.DataFrame(rows)
     frame["gap_to_optimum"] = np.nan
-    frame.to_parquet(out / "trials.parquet", index=False)
-    frame.to_csv(out / "trials.csv", index=False)
+    frame.to_parquet(out / "runs.parquet", index=False)
+    frame.to_csv(out / "runs.csv", index=False)
     with open(out / "trials.jsonl", "w") as fh:
         for rec in frame.to_dict(orient="records"):
             fh.write(json.dumps(rec, default=float) + "\n")

@@ -20,7 +20,7 @@ def trial_header(n: int) -> str:
 def table2(trials: pd.DataFrame, world: str) -> pd.DataFrame:
     """Lengths in km, one row per planner and one column per trial; NaN marks a failed trial."""
     g = trials[trials["world"] == world]
-    km = g["path_length_km"].where(g["success"])
+    km = g["length_km"].where(g["success"])
     wide = pd.DataFrame({"planner": g["planner"], "trial": g["trial"], "km": km}).pivot(
         index="planner", columns="trial", values="km")
     wide = wide.reindex(index=list(dict.fromkeys(g["planner"])))

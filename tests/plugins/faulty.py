@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from bench import (
+    Interval,
     Planner,
     PlannerCapabilities,
     PlannerSpec,
@@ -119,6 +120,8 @@ class Chatty(Planner):
 
 class TestHills(WorldFactory):
     """Seeded hills, 10 km x 8 km x 1.6 km: builds in milliseconds."""
+
+    param_constraints = {"seed": Interval(0, None, integer=True)}
 
     def __init__(self, seed: int = 0, start: str | None = None, goal: str | None = None):
         self.seed = seed

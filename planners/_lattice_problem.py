@@ -1,0 +1,351 @@
+"""Shared set-up of the forward-lattice planners (`aco`, `aco_pso`, `lattice_optimum`).
+
+A `LatticeProblem` is everything about one problem that does not depend on the planner's random
+choices: the start and goal nodes, the selection window, the edges an ant may take (free, and on
+some start-to-goal path: the target can still reach the goal in the planes left, found by one
+backward pass, and the source is reachable from the start, found by one forward pass) and their
+costs. It is
+built once in `prepare()` and shared through a cache keyed by the world's lattice, so `aco`,
+`aco_pso` and `lattice_optimum` search exactly the same graph.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from bench.lattice import window_half_widths
+from bench.result import PlanResult
+from bench.status import PlanStatus
+
+if TYPE_CHECKING:
+    from bench.lattice import Lattice
+    from bench.problem import Problem
+
+_CACHE: weakref.WeakKeyDictionary[Any, dict[tuple, LatticeProblem]] = weakref.WeakKeyDictionary()
+_CACHE_SIZE = 8  # problems kept per lattice (start/goal/window combinations)
+
+
+@dataclass
+class LatticeProblem:
+    """The forward graph between the start plane and the goal plane.
+
+    Plane p of this problem is lattice plane `first_plane + p`; p = 0 holds the start node and
+    p = n_steps the goal node. Edge slot w of a node leads to (j + dj[w], k + dk[w]) one plane on.
+    """
+
+    lattice: Lattice
+    wy: int
+    wz: int
+    first_plane: int
+    start_node: np.ndarray  # (3,) lattice index
+    goal_node: np.ndarray  # (3,) lattice index
+    dj: np.ndarray  # (W,) int64
+    dk: np.ndarray  # (W,) int64
+    allowed: np.ndarray  # (n_steps, ny, nz, W) bool: free edge on some start-to-goal path
+    edge_cost: np.ndarray  # (n_steps, ny, nz, W) float64, inf where not allowed
+    prefix: np.ndarray  # (0 or 1, 3): the exact start if it is not the start node
+    suffix: np.ndarray  # (0 or 1, 3): the exact goal if it is not the goal node
+    unit_cost: float = 1.0  # cheapest allowed edge: the unit of heuristics like 1 / cost
+    prepare_s: float = 0.0
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.allowed.shape[0])
+
+    @property
+    def start_jk(self) -> tuple[int, int]:
+        return int(self.start_node[1]), int(self.start_node[2])
+
+    def plane_positions(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """x of plane 0, the plane step, and the y / z coordinates of the lattice rows."""
+        lat = self.lattice
+        ny, nz = lat.shape[1], lat.shape[2]
+        x0 = float(lat.origin[0] + self.first_plane * lat.spacing[0])
+        ys = lat.origin[1] + np.arange(ny) * lat.spacing[1]
+        zs = lat.origin[2] + np.arange(nz) * lat.spacing[2]
+        return x0, ys, zs
+
+    def node_path(self, jk: np.ndarray) -> np.ndarray:
+        """(n_steps + 1, 3) lattice indices of a path given its (j, k) per plane."""
+        planes = self.first_plane + np.arange(len(jk))
+        return np.column_stack([planes, np.asarray(jk, dtype=np.int64)])
+
+    def metres(self, jk: np.ndarray) -> np.ndarray:
+        """The path in metres, exact start and goal included."""
+        nodes = self.lattice.positions(self.node_path(jk))
+        return np.vstack([self.prefix, nodes, self.suffix])
+
+    def lattice_cost(self, jk: np.ndarray) -> float:
+        jk = np.asarray(jk, dtype=np.int64)
+        w = self.slot_of(jk)
+        p = np.arange(self.n_steps)
+        return float(self.edge_cost[p, jk[:-1, 0], jk[:-1, 1], w].sum())
+
+    def slot_of(self, jk: np.ndarray) -> np.ndarray:
+        """Edge slot taken at each step of a (j, k) path; -1 if the move is outside the window."""
+        d = np.diff(np.asarray(jk, dtype=np.int64), axis=0)
+        wz_n = 2 * self.wz + 1
+        inside = (np.abs(d[:, 0]) <= self.wy) & (np.abs(d[:, 1]) <= self.wz)
+        return np.where(inside, (d[:, 0] + self.wy) * wz_n + (d[:, 1] + self.wz), -1)
+
+
+class EndpointError(Exception):
+    """A start or goal that cannot be attached to the lattice: carries the status to report."""
+
+    def __init__(self, status: PlanStatus, message: str):
+        super().__init__(message)
+        self.status = status
+
+    def result(self) -> PlanResult:
+        return PlanResult.failure(self.status, str(self))
+
+
+def resolve_window(
+    problem: Problem, window_y: int | None, window_z: int | None, lx: float
+) -> tuple[int, int]:
+    """Half-widths from Eq. (4)-(6) rounded up, unless the planner fixes them; clipped to the lattice.
+
+    Eq. (6) clips the window's rows to the lattice (max(j - w, 0) .. min(j + w, m)), so a half-width
+    beyond ny - 1 (nz - 1) offers no extra node: clipping it gives the same candidates and keeps the
+    edge table and the slot arithmetic within the lattice (a coarse vertical grid, e.g. 11 layers
+    under a 22 degree pitch limit with a 1 km L_x, asks for wz = 21).
+    """
+    wy, wz = window_half_widths(
+        problem.lattice.spacing, lx, problem.vehicle.max_yaw_deg, problem.vehicle.max_pitch_deg
+    )
+    wy = wy if window_y is None else int(window_y)
+    wz = wz if window_z is None else int(window_z)
+    ny, nz = problem.lattice.shape[1], problem.lattice.shape[2]
+    return min(wy, ny - 1), min(wz, nz - 1)
+
+
+def get_lattice_problem(problem: Problem, wy: int, wz: int) -> LatticeProblem:
+    """Build (or fetch from the cache) the forward graph of `problem` for window (wy, wz).
+
+    Raises `EndpointError` when the start or goal cannot be attached or the goal is unreachable.
+    """
+    lattice = problem.lattice
+    key = (
+        int(wy),
+        int(wz),
+        tuple(np.round(problem.start, 9)),
+        tuple(np.round(problem.goal, 9)),
+        repr(problem.cost),
+    )
+    try:
+        per_lattice = _CACHE.setdefault(lattice, {})
+    except TypeError:  # not weak-referenceable: build every time
+        per_lattice = {}
+    if key in per_lattice:
+        cached = per_lattice[key]
+        if isinstance(cached, EndpointError):
+            raise cached
+        return cached
+    try:
+        built = _build(problem, lattice, int(wy), int(wz))
+    except EndpointError as exc:
+        per_lattice[key] = exc  # type: ignore[assignment]
+        raise
+    if len(per_lattice) >= _CACHE_SIZE:
+        per_lattice.pop(next(iter(per_lattice)))
+    per_lattice[key] = built
+    return built
+
+
+def _build(problem: Problem, lattice: Lattice, wy: int, wz: int) -> LatticeProblem:
+    t0 = time.perf_counter()
+    checker = problem.checker
+    for label, point, status in (
+        ("start", problem.start, PlanStatus.INVALID_START),
+        ("goal", problem.goal, PlanStatus.INVALID_GOAL),
+    ):
+        if not checker.point_free(point):
+            raise EndpointError(
+                status, f"the {label} {fmt_point(point)} is outside the bounds or in collision"
+            )
+    start_plane = _plane_of(lattice, problem.start)
+    goal_plane = _plane_of(lattice, problem.goal)
+    if goal_plane <= start_plane:
+        raise EndpointError(
+            PlanStatus.FAILED,
+            f"the goal plane ({goal_plane}) must lie ahead of the start plane ({start_plane}) "
+            "along x",
+        )
+    edges = lattice.forward_edge_free(wy, wz)[start_plane:goal_plane]
+    n_steps, ny, nz = edges.shape[:3]
+    edges = edges.reshape(n_steps, ny, nz, -1)
+    dj, dk = window_offsets(wy, wz)
+
+    start_node = _attach(problem, lattice, start_plane, problem.start, "start")
+    goal_node = _attach(problem, lattice, goal_plane, problem.goal, "goal")
+    reach = backward_reach(edges, dj, dk, (int(goal_node[1]), int(goal_node[2])))
+    if not reach[0, start_node[1], start_node[2]]:
+        raise EndpointError(
+            PlanStatus.FAILED,
+            "the goal cannot be reached from the start moving one plane forward per step "
+            f"inside the window (half-widths {wy}, {wz}); widen window_y / window_z",
+        )
+
+    allowed = edges & _shifted_targets(reach[1:], dj, dk)
+    allowed &= forward_reach(allowed, dj, dk, (int(start_node[1]), int(start_node[2])))[..., None]
+    edge_cost = _edge_costs(problem, lattice, start_plane, allowed, dj, dk)
+    prefix = exact_end(lattice, start_node, problem.start)
+    suffix = exact_end(lattice, goal_node, problem.goal)
+    lp = LatticeProblem(
+        lattice=lattice,
+        wy=wy,
+        wz=wz,
+        first_plane=start_plane,
+        start_node=start_node,
+        goal_node=goal_node,
+        dj=dj,
+        dk=dk,
+        allowed=allowed,
+        edge_cost=edge_cost,
+        prefix=prefix,
+        suffix=suffix,
+        unit_cost=float(edge_cost[allowed].min()) if allowed.any() else 1.0,
+    )
+    lp.prepare_s = time.perf_counter() - t0
+    lp.stats = {"lattice_prepare_s": lp.prepare_s, **lattice.prepare_stats}
+    return lp
+
+
+def window_offsets(wy: int, wz: int) -> tuple[np.ndarray, np.ndarray]:
+    """(dj, dk) of each window slot, in the order of `forward_edge_free`'s last two axes."""
+    dj, dk = np.meshgrid(np.arange(-wy, wy + 1), np.arange(-wz, wz + 1), indexing="ij")
+    return dj.ravel().astype(np.int64), dk.ravel().astype(np.int64)
+
+
+def _shifted_targets(reach_next: np.ndarray, dj: np.ndarray, dk: np.ndarray) -> np.ndarray:
+    """out[p, j, k, w] = reach_next[p, j + dj[w], k + dk[w]] (False off the lattice)."""
+    n, ny, nz = reach_next.shape
+    out = np.zeros((n, ny, nz, len(dj)), dtype=bool)
+    for w, (a, b) in enumerate(zip(dj, dk, strict=True)):
+        src_j, dst_j = _overlap(ny, int(a))
+        src_k, dst_k = _overlap(nz, int(b))
+        out[:, src_j, src_k, w] = reach_next[:, dst_j, dst_k]
+    return out
+
+
+def _overlap(n: int, d: int) -> tuple[slice, slice]:
+    """Slices s, t with t = s + d, both inside range(n) (empty when |d| >= n)."""
+    if abs(d) >= n:
+        return slice(0, 0), slice(0, 0)
+    return slice(max(0, -d), min(n, n - d)), slice(max(0, d), min(n, n + d))
+
+
+def backward_reach(
+    edges: np.ndarray, dj: np.ndarray, dk: np.ndarray, goal_jk: tuple[int, int]
+) -> np.ndarray:
+    """reach[p, j, k]: the goal node can be reached from (p, j, k) through free window edges."""
+    n_steps, ny, nz, _ = edges.shape
+    reach = np.zeros((n_steps + 1, ny, nz), dtype=bool)
+    reach[n_steps, goal_jk[0], goal_jk[1]] = True
+    for p in range(n_steps - 1, -1, -1):
+        ok = edges[p] & _shifted_targets(reach[p + 1][None], dj, dk)[0]
+        reach[p] = ok.any(axis=-1)
+    return reach
+
+
+def forward_reach(
+    allowed: np.ndarray, dj: np.ndarray, dk: np.ndarray, start_jk: tuple[int, int]
+) -> np.ndarray:
+    """reach[p, j, k] for p < n_steps: (p, j, k) can be reached from the start node."""
+    n_steps, ny, nz, _ = allowed.shape
+    reach = np.zeros((n_steps, ny, nz), dtype=bool)
+    reach[0, start_jk[0], start_jk[1]] = True
+    for p in range(n_steps - 1):
+        leaving = allowed[p] & reach[p][:, :, None]
+        for w, (a, b) in enumerate(zip(dj, dk, strict=True)):
+            src_j, dst_j = _overlap(ny, int(a))
+            src_k, dst_k = _overlap(nz, int(b))
+            reach[p + 1, dst_j, dst_k] |= leaving[src_j, src_k, w]
+    return reach
+
+
+def _edge_costs(
+    problem: Problem,
+    lattice: Lattice,
+    first_plane: int,
+    allowed: np.ndarray,
+    dj: np.ndarray,
+    dk: np.ndarray,
+) -> np.ndarray:
+    """The cost model's cost of every allowed edge, plane by plane (bounded memory)."""
+    cost = np.full(allowed.shape, np.inf)
+    offsets = np.column_stack([np.ones_like(dj), dj, dk])
+    for p in range(allowed.shape[0]):
+        j, k, w = np.nonzero(allowed[p])
+        if len(j) == 0:
+            continue
+        src = np.column_stack([np.full_like(j, first_plane + p), j, k])
+        a = lattice.positions(src)
+        b = lattice.positions(src + offsets[w])
+        cost[p, j, k, w] = problem.cost.edge_costs(a, b)
+    return cost
+
+
+def _plane_of(lattice: Lattice, point: np.ndarray) -> int:
+    return int(lattice.nearest_index(point)[0])
+
+
+def _attach(
+    problem: Problem, lattice: Lattice, plane: int, point: np.ndarray, label: str
+) -> np.ndarray:
+    """The free node of `plane` nearest to `point` that a free segment joins to it."""
+    status = PlanStatus.INVALID_START if label == "start" else PlanStatus.INVALID_GOAL
+    jk = np.argwhere(lattice.node_free[plane])
+    nodes = np.column_stack([np.full(len(jk), plane), jk]).astype(np.int64)
+    found = nearest_joinable(problem, nodes, point)[0] if len(nodes) else -1
+    if found < 0:
+        raise EndpointError(
+            status,
+            f"no free lattice node of the {label} plane (plane {plane}) can be joined to the "
+            f"{label} {fmt_point(point)} by a collision-free segment",
+        )
+    return nodes[found]
+
+
+def nearest_joinable(
+    problem: Problem, nodes: np.ndarray, point: np.ndarray, ok: np.ndarray | None = None
+) -> tuple[int, bool]:
+    """Index of the node nearest to `point` with a free segment to it (and `ok`), or -1.
+
+    Candidates are tried nearest first in batches, so the usual case (the point is a node, or its
+    nearest node is fine) costs one vectorised check. The flag says whether any node was joinable.
+    """
+    pos = problem.lattice.positions(nodes)
+    order = np.argsort(np.linalg.norm(pos - point, axis=1), kind="stable")
+    joinable = False
+    for s in range(0, len(order), 64):
+        batch = order[s : s + 64]
+        free = problem.checker.segments_free(np.repeat(point[None], len(batch), 0), pos[batch])
+        joinable |= bool(free.any())
+        if ok is not None:
+            free &= ok[batch]
+        if free.any():
+            return int(batch[np.argmax(free)]), True
+    return -1, joinable
+
+
+def exact_end(lattice: Lattice, node: np.ndarray, point: np.ndarray) -> np.ndarray:
+    if np.allclose(lattice.positions(node), point, atol=1e-6):
+        return np.empty((0, 3))
+    return np.asarray(point, dtype=float)[None]
+
+
+def fmt_point(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.0f}" for v in p) + ")"
+
+
+def effective_iterations(n_iterations: int, problem: Problem) -> int:
+    """The planner's iteration count, capped by the problem budget when that is set."""
+    cap = problem.budget.max_iterations
+    return int(n_iterations if cap is None else min(n_iterations, cap))
