@@ -10,7 +10,7 @@ extending the grid there. The result is frozen as the planners' defaults and rec
 docs/paper-notes.md, together with the evaluation on `paper` (`--evaluate-paper`, which only
 reports and never chooses).
 
-    python benchmarks/tune_aco.py [--trials 5] [--worlds 1,2,3] [--top 5]
+    python benchmarks/tune_aco.py [--trials 5] [--worlds 1,2,3] [--top 5] [--jobs 2] [--csv DIR]
     python benchmarks/tune_aco.py --evaluate-paper  # report only: frozen defaults on `paper`
 """
 
@@ -32,7 +32,7 @@ from bench.world import World
 GRIDS: dict[str, dict[str, list[Any]]] = {
     "aco_pso": {
         "q0": [0.0, 0.3, 0.6, 0.9, 0.95, 0.99],
-        "initial_pheromone": [0.01, 0.1, 1.0],
+        "initial_pheromone": [0.01, 0.1, 1.0, 10.0],
         "delta_tau": [None, 0.0],
         "global_update": ["iteration", "best"],
         "turn_penalty": [0.0, 100.0],
@@ -113,8 +113,14 @@ def sweep(planner_id: str, seeds: list[int], trials: int, jobs: int = 1) -> pd.D
 EVALUATION: dict[str, tuple[str, dict[str, Any]]] = {
     "aco_pso": ("aco_pso", {}),
     "aco": ("aco", {}),
+    "aco_pso previous defaults (pso, tau0 0.1)": (
+        "aco_pso",
+        {"heuristic": "pso", "initial_pheromone": 0.1},
+    ),
     "aco_pso literal Eq. (9)": ("aco_pso", {"heuristic": "literal"}),
     "aco_pso pso_via": ("aco_pso", {"heuristic": "pso_via"}),
+    "aco_pso eta_draw=candidate": ("aco_pso", {"eta_draw": "candidate"}),
+    "aco_pso global_attractor=best": ("aco_pso", {"global_attractor": "best"}),
     "aco classic AS (alpha 1, beta 2, rho 0.5, tau0 0.1)": (
         "aco",
         {"beta": 2.0, "rho": 0.5, "initial_pheromone": 0.1},

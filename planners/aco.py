@@ -474,10 +474,10 @@ class ACOPSO(_LatticeACO):
         rho: float = 0.5,
         rho_global: float = 0.2,
         q0: float = 0.95,
-        initial_pheromone: float = 0.1,
+        initial_pheromone: float = 1.0,
         delta_tau: float | None = None,
         turn_penalty: float = 0.0,
-        heuristic: str = "pso",
+        heuristic: str = "pso_goal",
         global_update: str = "iteration",
         eta_draw: str = "step",
         global_attractor: str = "iteration",
@@ -541,11 +541,7 @@ class ACOPSO(_LatticeACO):
         rand = rng.random((self.n_ants, lp.n_steps, 4))
         per_candidate = self.eta_draw == "candidate"
         # drawn only when used, so the "step" stream is unchanged by the option's existence
-        eta_c = (
-            rng.random((self.n_ants, lp.n_steps, len(lp.dj), 2))
-            if per_candidate
-            else _NO_ETA
-        )
+        eta_c = rng.random((self.n_ants, lp.n_steps, len(lp.dj), 2)) if per_candidate else _NO_ETA
         _pso_iteration(
             lp.allowed,
             lp.edge_cost,

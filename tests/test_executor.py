@@ -6,7 +6,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -25,9 +24,8 @@ from bench.plugins import load_registry
 from bench.problem import Budget, Problem
 from bench.storage import load_trials
 from tests.conftest import hill_world
+from tests.processes import PLUGINS, alive, bench_env, bench_run_cmd, children
 
-ROOT = Path(__file__).resolve().parents[1]
-PLUGINS = [ROOT / "tests" / "plugins" / "faulty.py", ROOT / "tests" / "plugins" / "slow.py"]
 RESULT_COLUMNS = ["run_key", "planner", "world", "trial", "seed", "status", "success", "length_m", "error"]
 
 
@@ -170,33 +168,12 @@ def test_dask_local_cluster_gives_the_local_executors_results(registry, tmp_path
 
 
 # -- the command line: Ctrl-C, progress, flags -----------------------------------------------------
-def bench_cmd(*args: str) -> list[str]:
-    plugins = [x for p in PLUGINS for x in ("--plugin", str(p))]
-    return [sys.executable, "-m", "bench.cli", *plugins, "run", *args]
 
 
-def _alive(pid: int) -> bool:
-    """Running or sleeping; a zombie (dead, waiting for a reaper that never comes) is not."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
 
 
 def _wait_for_records(results: Path, n: int, proc: subprocess.Popen, timeout: float = 60) -> Path:
@@ -213,9 +190,9 @@ def _wait_for_records(results: Path, n: int, proc: subprocess.Popen, timeout: fl
 def test_ctrl_c_stops_cleanly_saves_and_prints_the_resume_command(tmp_path):
     args = ["--planners", "t_sleep", "--planner-param", "t_sleep.seconds=0.4", "--world", "test_hills",
             "--trials", "30", "--jobs", "2", "--results-dir", str(tmp_path), "--quiet"]
-    proc = subprocess.Popen(bench_cmd(*args), env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(bench_run_cmd(*args), env=bench_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run_dir = _wait_for_records(tmp_path, 2, proc)
-    workers = _children(proc.pid)
+    workers = children(proc.pid)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err
@@ -224,8 +201,8 @@ def test_ctrl_c_stops_cleanly_saves_and_prints_the_resume_command(tmp_path):
     saved = load_trials(run_dir)  # tables finalized
     assert 2 <= len(saved) < 30 and saved.run_key.is_unique
     time.sleep(0.5)
-    assert workers and not [p for p in workers if _alive(p)]
-    resumed = subprocess.run(bench_cmd("--resume", str(run_dir), "--quiet"), env=_env(),
+    assert workers and not [p for p in workers if alive(p)]
+    resumed = subprocess.run(bench_run_cmd("--resume", str(run_dir), "--quiet"), env=bench_env(),
                              capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     final = load_trials(run_dir)
@@ -233,15 +210,15 @@ def test_ctrl_c_stops_cleanly_saves_and_prints_the_resume_command(tmp_path):
 
 
 def test_resume_refuses_experiment_flags(tmp_path):
-    proc = subprocess.run(bench_cmd("--resume", str(tmp_path), "--trials", "3"), env=_env(),
+    proc = subprocess.run(bench_run_cmd("--resume", str(tmp_path), "--trials", "3"), env=bench_env(),
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "drop --trials" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_progress_lines_without_a_terminal_and_silence_with_quiet(tmp_path):
     args = ["--planners", "t_instant", "--world", "test_hills", "--trials", "3", "--results-dir", str(tmp_path)]
-    loud = subprocess.run(bench_cmd(*args), env=_env(), capture_output=True, text=True, timeout=120)
-    quiet = subprocess.run(bench_cmd(*args, "--quiet"), env=_env(), capture_output=True, text=True, timeout=120)
+    loud = subprocess.run(bench_run_cmd(*args), env=bench_env(), capture_output=True, text=True, timeout=120)
+    quiet = subprocess.run(bench_run_cmd(*args, "--quiet"), env=bench_env(), capture_output=True, text=True, timeout=120)
     assert loud.returncode == 0 and quiet.returncode == 0, loud.stderr + quiet.stderr
     assert "trials 3/3, 0 failed" in loud.stderr and "ETA" in loud.stderr
     assert quiet.stderr.strip() == ""
@@ -258,7 +235,7 @@ def test_progress_lines_without_a_terminal_and_silence_with_quiet(tmp_path):
     ],
 )
 def test_bad_execution_flags_are_one_line(tmp_path, flags, needle):
-    proc = subprocess.run(bench_cmd("--planners", "t_over", "--world", "test_hills", *flags), env=_env(),
+    proc = subprocess.run(bench_run_cmd("--planners", "t_over", "--world", "test_hills", *flags), env=bench_env(),
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr

@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 
 from bench.storage import load_trials
+from tests.processes import alive, bench_env, bench_run_cmd, children
 
-ROOT = Path(__file__).resolve().parents[1]
-PLUGINS = [ROOT / "tests" / "plugins" / "faulty.py", ROOT / "tests" / "plugins" / "slow.py"]
 CAMPAIGN = [
     "--planners", "t_random,t_over,t_sleep", "--planner-param", "t_sleep.seconds=0.25",
     "--world", "test_hills", "--trials", "8", "--jobs", "2", "--time-limit", "2", "--quiet",
@@ -23,31 +20,12 @@ CAMPAIGN = [
 COMPARED = ["run_key", "planner", "trial", "seed", "status", "success", "length_m", "min_clearance_m"]
 
 
-def _run(*args: str) -> list[str]:
-    plugins = [x for p in PLUGINS for x in ("--plugin", str(p))]
-    return [sys.executable, "-m", "bench.cli", *plugins, "run", *args]
 
 
-def _alive(pid: int) -> bool:
-    """Running or sleeping; a zombie (dead, waiting for a reaper that never comes) is not."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
-def _descendants(pid: int) -> list[int]:
-    parents = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-        except (OSError, ValueError):
-            continue
-    return [p for p, parent in parents.items() if parent == pid]
 
 
 def _journal_keys(run_dir: Path) -> list[str]:
@@ -61,13 +39,13 @@ def _journal_keys(run_dir: Path) -> list[str]:
 
 
 def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
-    reference = subprocess.run(_run(*CAMPAIGN, "--results-dir", str(tmp_path / "ref")), env=_env(),
+    reference = subprocess.run(bench_run_cmd(*CAMPAIGN, "--results-dir", str(tmp_path / "ref")), env=bench_env(),
                                capture_output=True, text=True, timeout=180)
     assert reference.returncode == 0, reference.stderr
     (ref_dir,) = (tmp_path / "ref").iterdir()
 
     killed_root = tmp_path / "killed"
-    proc = subprocess.Popen(_run(*CAMPAIGN, "--results-dir", str(killed_root)), env=_env(),
+    proc = subprocess.Popen(bench_run_cmd(*CAMPAIGN, "--results-dir", str(killed_root)), env=bench_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     run_dir = None
@@ -79,15 +57,15 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.02)
     assert run_dir is not None, "the campaign did not get going"
-    workers = _descendants(proc.pid)
+    workers = children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
     before = _journal_keys(run_dir)
     assert 18 <= len(before) < 24  # really interrupted mid-campaign
     time.sleep(0.5)
-    assert workers and not [p for p in workers if _alive(p)]  # no orphans
+    assert workers and not [p for p in workers if alive(p)]  # no orphans
 
-    resumed = subprocess.run(_run("--resume", str(run_dir), "--quiet"), env=_env(),
+    resumed = subprocess.run(bench_run_cmd("--resume", str(run_dir), "--quiet"), env=bench_env(),
                              capture_output=True, text=True, timeout=180)
     assert resumed.returncode == 0, resumed.stderr
     keys = _journal_keys(run_dir)
