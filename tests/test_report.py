@@ -340,3 +340,16 @@ def test_report_renders_in_chromium(report: Path, tmp_path: Path) -> None:
     _chromium([f"--screenshot={shot}", "--window-size=1300,2400", report.as_uri()], tmp_path / "p2")
     assert shot.stat().st_size > 20_000
     probed.unlink()
+
+
+def test_floating_point_noise_is_a_tie() -> None:
+    """Two planners that find the same path (lengths equal but for rounding) are not ranked."""
+    seeds = np.arange(8)
+    length = 22.691661 + 0.001 * seeds
+    trials = pd.DataFrame({
+        "world": "w", "seed": np.tile(seeds, 2), "success": True,
+        "planner": ["a"] * 8 + ["b"] * 8,
+        "length_km": np.concatenate([length, length * (1 - 1e-15)]),
+    })
+    row = rs.compare(trials).iloc[0]
+    assert row["a12"] == 0.5 and row["p_value"] == 1.0

@@ -73,6 +73,9 @@ def holm(pvalues: np.ndarray) -> np.ndarray:
     return out
 
 
+COST_DECIMALS = 6
+
+
 def _as_costs(values: np.ndarray) -> np.ndarray:
     """Failures (NaN) become +inf: worse than any success, tied with each other."""
     x = np.asarray(values, dtype=float).copy()
@@ -177,7 +180,9 @@ def compare(
 
 
 def _costs(g: pd.DataFrame, metric: str) -> np.ndarray:
-    values = g[metric].to_numpy(float).copy()
+    # equal to a millionth of the unit (1 mm of a km length) is a tie: two planners that find the
+    # same path must not be ranked by floating-point noise
+    values = np.round(g[metric].to_numpy(float), COST_DECIMALS)
     values[~g["success"].to_numpy(bool)] = np.nan
     return values
 

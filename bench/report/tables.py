@@ -52,7 +52,9 @@ def table2_display(trials: pd.DataFrame, world: str) -> pd.DataFrame:
 
 
 def _num(value: float, digits: int = 2, suffix: str = "") -> str:
-    return f"{value:.{digits}f}{suffix}" if value is not None and np.isfinite(value) else DASH
+    if value is None or not np.isfinite(value):
+        return DASH
+    return f"{round(float(value), digits) + 0.0:.{digits}f}{suffix}"  # + 0.0: no "-0.0"
 
 
 def _pvalue(p: float) -> str:
