@@ -232,8 +232,8 @@ def print_tables(trials: pd.DataFrame) -> None:
         for planner, row in wide.loc[world].iterrows():
             table.add_row(planner, *[_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row])
         out.print(table)
-        s = Table(title=f"Summary on {world}", title_justify="left")
-        for col in ("planner", "success", "mean km", "std km", "best km", "median km", "median time s", "gap to optimum"):
+        s = Table(title=f"Summary on {world}: lengths in km, median planning time in s, gap to the lattice optimum", title_justify="left")
+        for col in ("planner", "success", "mean", "std", "best", "median", "time", "gap"):
             s.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
         for planner, r in summ.loc[world].iterrows():
             rate = r["success_rate"]

@@ -36,7 +36,7 @@ def test_run_prints_table2_and_results_line(tmp_path):
                  "--trials", "3", "--time-limit", "1", "--quiet", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    for header in ("1 time", "2 times", "3 times", "Average", "success", "median km"):
+    for header in ("1 time", "2 times", "3 times", "Average", "success", "median", "gap"):
         assert header in out
     last = out.strip().splitlines()[-1]
     assert last.startswith("Results: ")
