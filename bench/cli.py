@@ -23,7 +23,6 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from bench import tables
 from bench.errors import BenchError, UsageError
 from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
 
@@ -219,18 +218,25 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 
 def print_tables(trials: pd.DataFrame) -> None:
+    """Table 2 per world (as the report's), then the summary with the harness's gap column."""
+    from bench.report.stats import summarise
+    from bench.report.tables import table2
+
     if trials.empty:
         out.print("no trials ran")
         return
-    wide = tables.table2(trials)
-    summ = tables.summary(trials)
-    for world in wide.index.get_level_values(0).unique():
+    summ = summarise(trials).set_index(["world", "planner"])
+    ok = trials[trials["success"]]
+    gaps = ok.groupby(["world", "planner"])["gap_to_optimum"].mean()
+    for world in dict.fromkeys(trials["world"]):
+        wide = table2(trials, world)
         table = Table(title=f"Path length (km) on {world}: Table 2 layout", title_justify="left")
         table.add_column("planner", style="bold", no_wrap=True)
         for col in wide.columns:
             table.add_column(col, justify="right", style="cyan" if col == "Average" else None)
-        for planner, row in wide.loc[world].iterrows():
-            table.add_row(planner, *[_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row])
+        for planner, row in wide.iterrows():
+            trials_cells = [_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row.iloc[:-2]]
+            table.add_row(planner, *trials_cells, _fmt(row["Average"]), row["Successes"])
         out.print(table)
         s = Table(title=f"Summary on {world}: lengths in km, median planning time in s, gap to the lattice optimum", title_justify="left")
         for col in ("planner", "success", "mean", "std", "best", "median", "time", "gap"):
@@ -238,10 +244,11 @@ def print_tables(trials: pd.DataFrame) -> None:
         for planner, r in summ.loc[world].iterrows():
             rate = r["success_rate"]
             colour = "green" if rate == 1 else ("yellow" if rate > 0 else "red")
-            gap = "-" if pd.isna(r["mean_gap_to_optimum"]) else f"{100 * r['mean_gap_to_optimum']:.2f}%"
+            gap = gaps.get((world, planner), float("nan"))
             s.add_row(
                 planner, f"[{colour}]{rate:.0%}[/{colour}]", _fmt(r["mean_km"]), _fmt(r["std_km"]),
-                _fmt(r["best_km"]), _fmt(r["median_km"]), _fmt(r["median_time_s"], 3), gap,
+                _fmt(r["best_km"]), _fmt(r["median_km"]), _fmt(r["median_time_s"], 3),
+                "-" if pd.isna(gap) else f"{100 * gap:.2f}%",
             )
         out.print(s)
     errors = trials.loc[trials["error"].astype(str) != "", ["planner", "world", "trial", "status", "error"]]

@@ -1,7 +1,26 @@
-"""Comparison reports (HTML, Markdown, CSV, LaTeX, PNG/SVG) and the OMPL / Planner Arena export."""
+"""Comparison reports (HTML, Markdown, CSV, LaTeX, PNG/SVG) and the OMPL / Planner Arena export.
 
-from bench.report.build import build_report
-from bench.report.data import Results, load_results
-from bench.report.ompl_log import export_ompl, ompl_logs
+The heavy parts (matplotlib, plotly) load on first use, so `bench run` can print its tables with
+`bench.report.tables` without paying for them.
+"""
 
-__all__ = ["Results", "build_report", "export_ompl", "load_results", "ompl_logs"]
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+_LAZY = {
+    "build_report": "bench.report.build",
+    "Results": "bench.report.data",
+    "load_results": "bench.report.data",
+    "export_ompl": "bench.report.ompl_log",
+    "ompl_logs": "bench.report.ompl_log",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'bench.report' has no attribute {name!r}")
