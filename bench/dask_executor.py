@@ -18,8 +18,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from bench.errors import ConfigError
 from bench.executor import LocalExecutor, OnDone, OnTick, TrialOutcome, TrialSpec, TrialTask
 from bench.problem import Budget, Problem
@@ -80,9 +78,7 @@ def _prepared(spec: TrialSpec) -> tuple[Any, Any, float]:
 
 
 def _problem(world: Any, spec: TrialSpec, vehicle: Vehicle) -> Problem:
-    budget = Budget(spec.time_limit, spec.max_iterations)
-    rng = np.random.default_rng(spec.seed)
-    return Problem(world, world.start, world.goal, vehicle, budget, rng, spec.seed)
+    return Problem.for_trial(world, spec.seed, vehicle, Budget(spec.time_limit, spec.max_iterations))
 
 
 def run_remote(spec: TrialSpec, hard_limit: float, memory_limit_mb: float | None) -> dict[str, Any]:

@@ -273,17 +273,14 @@ def with_overrides(
     if world_params:
         exp = replace(exp, worlds=tuple(replace(w, params={**w.params, **world_params}) for w in exp.worlds))
     if planner_params:
-        updated = []
-        for entry in exp.planners:
-            mine = {
-                k.split(".", 1)[1]: v
-                for k, v in planner_params.items()
-                if k.split(".", 1)[0] in (entry.id, entry.name)
-            }
-            updated.append(replace(entry, params={**entry.params, **mine}))
-        unmatched = {k for k in planner_params if k.split(".", 1)[0] not in {e.id for e in exp.planners} | {e.name for e in exp.planners}}
-        bad = sorted(k for k in planner_params if "." not in k) or sorted(unmatched)
-        if bad:
-            raise ConfigError(f"--planner-param {bad[0]!r} must be PLANNER.KEY=VALUE for a selected planner")
-        exp = replace(exp, planners=tuple(updated))
+        names = {e.id for e in exp.planners} | {e.name for e in exp.planners}
+        for key in sorted(planner_params):
+            owner, dot, _ = key.partition(".")
+            if not dot or owner not in names:
+                raise ConfigError(f"--planner-param {key!r} must be PLANNER.KEY=VALUE for a selected planner")
+
+        def own(entry: Entry) -> dict[str, Any]:
+            return {k.partition(".")[2]: v for k, v in planner_params.items() if k.partition(".")[0] in (entry.id, entry.name)}
+
+        exp = replace(exp, planners=tuple(replace(e, params={**e.params, **own(e)}) for e in exp.planners))
     return exp

@@ -120,35 +120,31 @@ def _oneline(exc: BaseException) -> str:
 def _problem_factory(pw: PreparedWorld, exp: Experiment, seed: int) -> Callable[[], Problem]:
     budget = Budget(exp.time_limit, exp.max_iterations)
 
-    def make() -> Problem:
-        w = pw.world
-        return Problem(w, w.start, w.goal, exp.vehicle, budget, np.random.default_rng(seed), seed)
-
-    return make
+    return lambda: Problem.for_trial(pw.world, seed, exp.vehicle, budget)
 
 
-def _sanitize(result: Any, problem: Problem) -> tuple[PlanResult, str]:
-    """Turn garbage into an ERROR result; returns (result, problem description or '')."""
+def _sanitize(result: Any, problem: Problem) -> PlanResult:
+    """Turn garbage (wrong type, shape, NaNs, a path off the start or goal) into an ERROR result."""
     if not isinstance(result, PlanResult):
-        return PlanResult.failure(PlanStatus.ERROR, f"planner returned {type(result).__name__}, not a PlanResult"), "bad type"
+        return PlanResult.failure(PlanStatus.ERROR, f"planner returned {type(result).__name__}, not a PlanResult")
     try:
         status = PlanStatus(result.status)
     except ValueError:
-        return PlanResult.failure(PlanStatus.ERROR, f"planner returned unknown status {result.status!r}"), "bad status"
+        return PlanResult.failure(PlanStatus.ERROR, f"planner returned unknown status {result.status!r}")
     result.status = status
     path = result.path
     if path is not None:
         if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2:
-            return replace(result, status=PlanStatus.ERROR, path=None, message=f"planner returned a path of shape {path.shape}, not (N >= 2, 3)"), "shape"
+            return replace(result, status=PlanStatus.ERROR, path=None, message=f"planner returned a path of shape {path.shape}, not (N >= 2, 3)")
         if not np.all(np.isfinite(path)):
-            return replace(result, status=PlanStatus.ERROR, path=None, message="planner returned a path with NaN or infinite waypoints"), "nan"
+            return replace(result, status=PlanStatus.ERROR, path=None, message="planner returned a path with NaN or infinite waypoints")
         if np.linalg.norm(path[0] - problem.start) > problem.goal_tolerance:
-            return replace(result, status=PlanStatus.ERROR, message="planner returned a path that does not start at the start"), "start"
+            return replace(result, status=PlanStatus.ERROR, message="planner returned a path that does not start at the start")
         if status is PlanStatus.EXACT and np.linalg.norm(path[-1] - problem.goal) > problem.goal_tolerance:
-            return replace(result, status=PlanStatus.ERROR, message="planner claims an exact solution but the path does not end at the goal"), "goal"
+            return replace(result, status=PlanStatus.ERROR, message="planner claims an exact solution but the path does not end at the goal")
     elif status in (PlanStatus.EXACT, PlanStatus.APPROXIMATE):
-        return replace(result, status=PlanStatus.ERROR, message=f"planner claims {status.value} but returned no path"), "no path"
-    return result, ""
+        return replace(result, status=PlanStatus.ERROR, message=f"planner claims {status.value} but returned no path")
+    return result
 
 
 class Runner:
@@ -279,7 +275,7 @@ class Runner:
         pw: PreparedWorld = task.info["world"]
         pp: PreparedPlanner = task.info["planner"]
         problem = task.make_problem()
-        result, _ = _sanitize(outcome.result, problem)
+        result = _sanitize(outcome.result, problem)
         checker = problem.checker
         collision_free = False
         message = result.message

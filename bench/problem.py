@@ -44,6 +44,12 @@ class Problem:
         self.start = np.asarray(self.start, dtype=float).reshape(3)
         self.goal = np.asarray(self.goal, dtype=float).reshape(3)
 
+    @classmethod
+    def for_trial(cls, world: World, seed: int, vehicle: Vehicle, budget: Budget) -> Problem:
+        """The problem of one trial: its generator comes from the trial seed alone, so every
+        executor (local, Dask, conformance checks) gives a planner the same random stream."""
+        return cls(world, world.start, world.goal, vehicle, budget, np.random.default_rng(seed), seed)
+
     @property
     def checker(self) -> CollisionChecker:
         return self.world.checker(self.vehicle.safety_radius)

@@ -41,10 +41,7 @@ def solve_in_worker(planner: Planner, problem_factory: Callable[[], Problem], ha
 
 
 def _problem(world: World, seed: int, budget: Budget) -> Callable[[], Problem]:
-    def make() -> Problem:
-        return Problem(world, world.start, world.goal, Vehicle(), budget, np.random.default_rng(seed), seed)
-
-    return make
+    return lambda: Problem.for_trial(world, seed, Vehicle(), budget)
 
 
 def check_parameters(planner: Planner, world: World, budget: Budget) -> None:
