@@ -217,6 +217,23 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return f"{value:.{digits}f}"
 
 
+def _trial_columns_that_fit(wide: pd.DataFrame, width: int) -> int:
+    """How many trial columns of Table 2 fit beside the planner, Average and Successes columns
+    (rich pads each cell by one space a side and draws one border per column)."""
+    def cell(texts: list[str]) -> int:
+        return max(len(t) for t in texts) + 3
+
+    used = 1 + cell(["planner", *map(str, wide.index)]) + cell(["Average", "00.00"])
+    used += cell(["Successes", *wide["Successes"]])
+    shown = 0
+    for col in wide.columns[:-2]:
+        used += cell([col, "000.00"])
+        if used > width:
+            break
+        shown += 1
+    return max(shown, 1)
+
+
 def print_tables(trials: pd.DataFrame) -> None:
     """Table 2 per world (as the report's), then the summary with the harness's gap column."""
     from bench.report.stats import summarise
@@ -230,13 +247,18 @@ def print_tables(trials: pd.DataFrame) -> None:
     gaps = ok.groupby(["world", "planner"])["gap_to_optimum"].mean()
     for world in dict.fromkeys(trials["world"]):
         wide = table2(trials, world)
-        table = Table(title=f"Path length (km) on {world}: Table 2 layout", title_justify="left")
+        shown = _trial_columns_that_fit(wide, out.width)
+        title = f"Path length (km) on {world}: Table 2 layout"
+        if shown < len(wide.columns) - 2:
+            title += f" (first {shown} of {len(wide.columns) - 2} trials; all in the report)"
+        table = Table(title=title, title_justify="left")
         table.add_column("planner", style="bold", no_wrap=True)
-        for col in wide.columns:
-            table.add_column(col, justify="right", style="cyan" if col == "Average" else None)
+        for col in [*wide.columns[:shown], *wide.columns[-2:]]:
+            table.add_column(col, justify="right", style="cyan" if col == "Average" else None,
+                             no_wrap=True)
         for planner, row in wide.iterrows():
-            trials_cells = [_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row.iloc[:-2]]
-            table.add_row(planner, *trials_cells, _fmt(row["Average"]), row["Successes"])
+            cells = [_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row.iloc[:shown]]
+            table.add_row(planner, *cells, _fmt(row["Average"]), row["Successes"])
         out.print(table)
         s = Table(title=f"Summary on {world}: lengths in km, median planning time in s, gap to the lattice optimum", title_justify="left")
         for col in ("planner", "success", "mean", "std", "best", "median", "time", "gap"):

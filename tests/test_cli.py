@@ -141,3 +141,37 @@ def test_no_ompl_noise_in_output(tmp_path):
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout + proc.stderr
     assert "nanobind" not in text and "Debug:" not in text and "Info:" not in text
+
+
+@pytest.mark.parametrize("width", [80, 120, 200])
+def test_table2_fits_the_terminal_with_many_trials(tmp_path, width):
+    """30 trials do not fit in 80 columns: the table shows the trials that fit, never wraps a
+    cell, and keeps the Average over all trials."""
+    from rich.console import Console
+
+    from bench import cli
+    from bench.report.synthetic import write_results
+    from bench.report.tables import table2
+
+    run_dir = write_results(tmp_path / "run", planners=["aco", "aco_pso"], trials=30)
+    trials = pd.read_parquet(run_dir / "runs.parquet")
+    console = Console(width=width, record=True, highlight=False)
+    original = cli.out
+    cli.out = console
+    try:
+        cli.print_tables(trials)
+    finally:
+        cli.out = original
+    text = console.export_text()
+    lines = text.splitlines()
+    assert max(len(line) for line in lines) <= width
+    assert "…" not in text
+    header = next(line for line in lines if "1 time" in line)
+    shown = header.count("time")
+    assert 1 <= shown <= 30
+    if shown < 30:
+        assert f"first {shown} of 30 trials" in text
+    averages = table2(trials, "paper")["Average"]
+    for planner, average in averages.items():
+        row = next(line for line in lines if line.startswith(f"│ {planner} "))
+        assert f"{average:.2f}" in row
