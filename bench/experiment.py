@@ -56,7 +56,7 @@ class Experiment:
     jobs: int = 0  # 0: one per core
     grace: float = DEFAULT_GRACE
     validation_resolution: float = 50.0  # metres between FCL checks of every returned path
-    metrics: tuple[str, ...] | None = None  # None: every registered metric
+    metrics: tuple[str, ...] | None = None  # None: every registered metric; "length" always
     executor: str = "local"  # "local" (forked workers) or "dask"
     scheduler: str | None = None  # Dask scheduler address; None starts a LocalCluster
     memory_limit_mb: float | None = None  # address-space limit per worker (RLIMIT_AS); None: off

@@ -24,7 +24,7 @@ from bench import storage
 from bench.errors import ConfigError, UsageError
 from bench.executor import LocalExecutor, TrialOutcome, TrialSpec, TrialTask, address_space_mb
 from bench.experiment import Entry, Experiment
-from bench.metrics import MetricContext
+from bench.metrics import ALWAYS_RECORDED, MetricContext
 from bench.planner import Planner
 from bench.problem import Budget, Problem
 from bench.registry import Registry
@@ -165,10 +165,12 @@ class Runner:
         self.run_dir = run_dir
         self.on_trial = on_trial or (lambda row: None)
         self.manifest_extra = manifest_extra or {}
+        # path length is always recorded: Table 2, the gap to the optimum and the report need it
+        chosen = campaign.experiment.metrics
         self._metric_fns = [
             (mid, spec.load())
             for mid, spec in campaign.registry.metrics.items()
-            if campaign.experiment.metrics is None or mid in campaign.experiment.metrics
+            if chosen is None or mid in chosen or mid in ALWAYS_RECORDED
         ]
 
     # -- planning the work ------------------------------------------------------------------------

@@ -13,6 +13,8 @@ from bench.problem import Problem
 from bench.registry import MetricSpec
 from bench.result import PlanResult
 
+ALWAYS_RECORDED = ("length",)  # an experiment's `metrics` list adds to these, never drops them
+
 
 @dataclass
 class MetricContext:

@@ -143,6 +143,24 @@ def test_no_ompl_noise_in_output(tmp_path):
     assert "nanobind" not in text and "Debug:" not in text and "Info:" not in text
 
 
+@pytest.mark.parametrize("metrics", ["[]", '["clearance"]'])
+def test_metrics_list_never_drops_path_length(tmp_path, metrics):
+    """Found by the experiment-file fuzzer: `metrics = []` used to drop the length columns that
+    Table 2 is made of, and the run ended in a KeyError after the trials."""
+    (tmp_path / "exp.toml").write_text(
+        f'trials = 2\ntime_limit = 1.0\nmetrics = {metrics}\n'
+        '[[planners]]\nid = "t_over"\n[[worlds]]\nid = "test_hills"\n'
+    )
+    proc = bench("--plugin", str(FAULTY), "run", "exp.toml", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "Average" in proc.stdout
+    run_dir = tmp_path / proc.stdout.strip().splitlines()[-1].removeprefix("Results: ").strip()
+    trials = pd.read_parquet(run_dir / "runs.parquet")
+    assert trials["length_m"].notna().all() and trials["length_km"].notna().all()
+    assert ("min_clearance_m" in trials) == ("clearance" in metrics)
+    assert "max_pitch_deg" not in trials
+
+
 @pytest.mark.parametrize("width", [80, 120, 200])
 def test_table2_fits_the_terminal_with_many_trials(tmp_path, width):
     """30 trials do not fit in 80 columns: the table shows the trials that fit, never wraps a
