@@ -88,7 +88,7 @@ def optimum(world: World) -> float:
     return float(result.cost)
 
 
-_WORKER: dict[str, Any] = {}  # per process: the tuning worlds, their optima and the trial count
+_WORKER: dict[str, Any] = {}  # per process: the tuning worlds, their optima and the trial seeds
 
 
 def _init_worker(seeds: list[int], trials: range) -> None:
