@@ -242,8 +242,6 @@ def print_tables(trials: pd.DataFrame) -> None:
     if trials.empty:
         out.print("no trials ran")
         return
-    if "length_km" not in trials:  # only when the built-in length metric is not registered
-        trials = trials.assign(length_km=trials.get("length_m", float("nan")) / 1000.0)
     summ = summarise(trials).set_index(["world", "planner"])
     ok = trials[trials["success"]]
     gaps = ok.groupby(["world", "planner"])["gap_to_optimum"].mean()

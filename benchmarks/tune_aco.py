@@ -144,10 +144,8 @@ def refine(
 ) -> pd.DataFrame:
     """Stage 2 (racing): the `top` configurations of stage 1 again, with trial seeds
     0 .. trials - 1, so the winner is not decided by stage 1's sampling noise."""
-    names = list(GRIDS[planner_id])
     order = [int(i) for i in stage1["grid_order"].head(top)]
-    table = _score_all(planner_id, order, seeds, range(trials), jobs)
-    return table[[*names, "mean_gap", "max_gap", "grid_order"]]
+    return _score_all(planner_id, order, seeds, range(trials), jobs)
 
 
 EVALUATION: dict[str, tuple[str, dict[str, Any]]] = {
