@@ -12,7 +12,9 @@ the built worlds (FCL models, caches) copy-on-write instead of rebuilding them:
 
 A worker reports the phase it is in (prepare, solve, record), and each phase has its own hard
 limit; a worker past it is killed with its whole process group (a planner's own children
-included). A segfault, a hang or memory exhaustion costs one trial, never the campaign. When a
+included). Phase reports go through a pipe of their own that the parent reads when it wakes,
+not one that wakes it: it sleeps until a record arrives or a deadline could be due, so a fast
+campaign costs it one wake-up per trial. A segfault, a hang or memory exhaustion costs one trial, never the campaign. When a
 planner's `prepare` fails or hangs, the remaining trials of that (world, planner) pair are
 recorded with the same reason without running again.
 """
@@ -29,6 +31,7 @@ import multiprocessing as mp
 import os
 import resource
 import signal
+import struct
 import sys
 import time
 from collections import deque
@@ -45,6 +48,10 @@ OnTick = Callable[[], None]
 _PR_SET_PDEATHSIG = 1
 LOG_CAP_BYTES = 1_000_000  # a trial's log is cut to this after the trial (with a note)
 LOG_FILE_LIMIT_BYTES = 64 * 2**20  # RLIMIT_FSIZE of a worker: a flood fails writes, not the disk
+IDLE_WAKE_S = 1.0  # the parent wakes at least this often (journal fsync, phase reports)
+PHASES = ("prepare", "solve", "record")
+_PHASE_MESSAGE = struct.Struct("<Bd")  # phase index, time.monotonic() when it began
+_PHASE_READ = _PHASE_MESSAGE.size * 455  # whole messages per read (each write is atomic)
 
 
 @dataclass(frozen=True)
@@ -128,13 +135,14 @@ def _kill_strays() -> None:
             continue
 
 
-def _run_and_send(conn: Connection, item: WorkItem, ctx: TrialContext, log_dir: Path | None) -> bool:
+def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialContext,
+                  log_dir: Path | None) -> bool:
     """Run one item here and send its record; False when this process should not go on."""
     log = _log_path(log_dir, item)
     _redirect_output(log)
 
     def phase(name: str) -> None:
-        conn.send(("phase", name))
+        os.write(phase_fd, _PHASE_MESSAGE.pack(PHASES.index(name), time.monotonic()))
 
     keep_going = True
     try:
@@ -158,16 +166,16 @@ def _run_and_send(conn: Connection, item: WorkItem, ctx: TrialContext, log_dir: 
     return not record.retire_worker
 
 
-def _fresh_main(conn: Connection, item: WorkItem, ctx: TrialContext, memory_limit_mb: float | None,
-                log_dir: Path | None) -> None:
+def _fresh_main(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialContext,
+                memory_limit_mb: float | None, log_dir: Path | None) -> None:
     become_worker(memory_limit_mb)
     try:
-        _run_and_send(conn, item, ctx, log_dir)
+        _run_and_send(conn, phase_fd, item, ctx, log_dir)
     finally:
         os._exit(0)  # no interpreter teardown: no "nanobind: leaked" lines, no atexit hooks
 
 
-def _shared_main(conn: Connection, ctx: TrialContext, memory_limit_mb: float | None,
+def _shared_main(conn: Connection, phase_fd: int, ctx: TrialContext, memory_limit_mb: float | None,
                  log_dir: Path | None) -> None:
     become_worker(memory_limit_mb)
     try:
@@ -175,7 +183,7 @@ def _shared_main(conn: Connection, ctx: TrialContext, memory_limit_mb: float | N
             item = conn.recv()
             if item is None:
                 break
-            going = _run_and_send(conn, item, ctx, log_dir)
+            going = _run_and_send(conn, phase_fd, item, ctx, log_dir)
             _kill_strays()
             if not going:
                 break
@@ -241,11 +249,18 @@ class _Child:
 @dataclass
 class _Proc:
     process: _Child
-    conn: Connection
+    conn: Connection  # work items in, the record out
+    phases: int  # read end of the worker's phase reports (non-blocking)
     shared: bool
     item: WorkItem | None = None
     phase: str = "prepare"
-    deadline: float = float("inf")
+    deadline: float = float("inf")  # the hard limit of `phase`
+    recheck: float = float("inf")  # no later phase can be past its limit before this
+
+    def close(self) -> None:
+        self.conn.close()
+        with contextlib.suppress(OSError):
+            os.close(self.phases)
 
 
 class DiskFull(OSError):
@@ -327,20 +342,56 @@ class LocalExecutor:
                 _shared_main, (self.ctx, self.memory_limit_mb, self.log_dir), shared=True
             )
             proc.conn.send(item)
-        proc.item, proc.phase = item, "prepare"
-        proc.deadline = time.monotonic() + self.limits(item).prepare_s
+        proc.item = item
+        self._enter(proc, "prepare", time.monotonic())
         self._busy.append(proc)
 
     def _fork(self, target: Callable[..., None], args: tuple, shared: bool) -> _Proc:
         parent_end, child_end = mp.Pipe(duplex=True)
-        process = _Child(target, (child_end, *args))
-        child_end.close()
-        return _Proc(process, parent_end, shared)
+        phases_in, phases_out = os.pipe()
+        try:
+            process = _Child(target, (child_end, phases_out, *args))
+        except BaseException:
+            os.close(phases_in)
+            raise
+        finally:
+            child_end.close()
+            os.close(phases_out)
+        os.set_blocking(phases_in, False)
+        return _Proc(process, parent_end, phases_in, shared)
+
+    def _enter(self, proc: _Proc, phase: str, began: float) -> None:
+        assert proc.item is not None
+        proc.phase = phase
+        proc.deadline = began + getattr(self.limits(proc.item), f"{phase}_s")
+        self._looked(proc)
+
+    def _looked(self, proc: _Proc) -> None:
+        """The parent knows `proc`'s phase as of now: a phase that begins later ends no sooner
+        than now + its limit, so the next look is due by then."""
+        assert proc.item is not None
+        limits = self.limits(proc.item)
+        later = (limits.solve_s, limits.record_s) if proc.phase == "prepare" else (limits.record_s,)
+        proc.recheck = time.monotonic() + min(later)
+
+    def _read_phase(self, proc: _Proc) -> None:
+        """Take in the worker's phase reports since the last look (the latest counts)."""
+        data = b""
+        with contextlib.suppress(OSError):  # BlockingIOError: nothing new
+            while chunk := os.read(proc.phases, _PHASE_READ):
+                data += chunk
+                if len(chunk) < _PHASE_READ:
+                    break
+        if len(data) >= _PHASE_MESSAGE.size:
+            index, began = _PHASE_MESSAGE.unpack_from(data, len(data) - _PHASE_MESSAGE.size)
+            self._enter(proc, PHASES[index], began)
+        else:
+            self._looked(proc)
 
     def _collect(self, on_record: OnRecord) -> None:
         waitables = [p.conn for p in self._busy] + [p.process.sentinel for p in self._busy]
-        next_deadline = min(p.deadline for p in self._busy)
-        wait(waitables, timeout=max(0.0, min(0.25, next_deadline - time.monotonic())))
+        wake = min(min(p.deadline, p.recheck) for p in self._busy)
+        wait(waitables, timeout=max(0.0, min(IDLE_WAKE_S, wake - time.monotonic())))
         still = []
         for proc in self._busy:
             record = self._poll(proc)
@@ -353,16 +404,12 @@ class LocalExecutor:
     def _poll(self, proc: _Proc) -> TrialRecord | None:
         item = proc.item
         assert item is not None
+        self._read_phase(proc)
         while proc.conn.poll():
             try:
                 kind, value = proc.conn.recv()
             except (EOFError, OSError):
                 return self._dead(proc)
-            if kind == "phase":
-                proc.phase = value
-                limits = self.limits(item)
-                proc.deadline = time.monotonic() + (limits.solve_s if value == "solve" else limits.record_s)
-                continue
             if kind == "disk_full":
                 self._release(proc, keep=False)
                 raise DiskFull(errno.ENOSPC, f"disk full in a worker: {value}")
@@ -376,6 +423,8 @@ class LocalExecutor:
         if not proc.process.is_alive():
             return self._dead(proc)
         if time.monotonic() > proc.deadline:
+            self._read_phase(proc)  # a phase that began just now has a deadline of its own
+        if time.monotonic() > proc.deadline:
             self._kill(proc)
             limit = getattr(self.limits(item), f"{proc.phase}_s")
             what = {"prepare": "prepare", "solve": "solve", "record": "validation and metrics"}[proc.phase]
@@ -388,20 +437,21 @@ class LocalExecutor:
     def _release(self, proc: _Proc, keep: bool) -> None:
         proc.item = None
         if keep and proc.process.is_alive():
+            _discard_pending(proc.phases)  # the finished item's reports: all sent before its record
             self._idle.append(proc)
             return
         proc.process.join(timeout=5)
         if proc.process.is_alive():
             proc.process.kill()
             proc.process.join()
-        proc.conn.close()
+        proc.close()
 
     def _dead(self, proc: _Proc) -> TrialRecord:
         item = proc.item
         assert item is not None
         proc.process.kill()  # the group: a dead worker's children must not live on
         proc.process.join()
-        proc.conn.close()
+        proc.close()
         msg = death_message(proc.process.exitcode, self.memory_limit_mb)
         if proc.phase == "prepare":
             self.broken[pair_of(item)] = (PlanStatus.CRASH, f"not run: {msg} in prepare (in an earlier trial)")
@@ -411,7 +461,7 @@ class LocalExecutor:
     def _kill(proc: _Proc) -> None:
         proc.process.kill()
         proc.process.join()
-        proc.conn.close()
+        proc.close()
 
     def _stop_busy(self) -> None:
         for proc in self._busy:
@@ -429,8 +479,14 @@ class LocalExecutor:
             if proc.process.is_alive():
                 proc.process.kill()
                 proc.process.join()
-            proc.conn.close()
+            proc.close()
         self._idle = []
+
+
+def _discard_pending(fd: int) -> None:
+    with contextlib.suppress(OSError):  # BlockingIOError: nothing left
+        while os.read(fd, _PHASE_READ):
+            pass
 
 
 def death_message(code: int | None, memory_limit_mb: float | None = None) -> str:

@@ -44,7 +44,7 @@ from bench.world import World
 if TYPE_CHECKING:
     from bench.currents import CurrentField
 
-SYNC_INTERVAL_S = 0.05  # the journal is fsynced at most this often (every record is flushed)
+SYNC_INTERVAL_S = 0.5  # the journal is fsynced at most this often (every record is flushed)
 WORKER_HEADROOM_MB = 256  # a memory limit must leave a worker this much above what it inherits
 CPU_CLOCK_SLACK = 4.0  # a CPU-second limit may take this many wall seconds on a loaded machine
 NO_TIME_LIMIT_HARD_S = 600.0  # hard limit of a trial with only an iteration or check budget

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import itertools
 import json
 import math
 import os
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import orjson
 import pandas as pd
 
 from bench.errors import UsageError
@@ -398,10 +400,31 @@ def _last_line_start(fh: Any, size: int) -> int:
     return 0
 
 
+# Digits to "d", what continues a number as a float (. e E) to ".", all else to " ": an integer
+# of 19 or more digits is then " " followed by 19 "d" (orjson may read it as a float).
+_NUMBER_SHAPES = bytes(ord("d") if 48 <= i <= 57 else ord(".") if chr(i) in ".eE" else ord(" ")
+                       for i in range(256))
+_LONG_INTEGER = b" " + b"d" * 19
+
+
+def loads_line(line: bytes) -> Any:
+    """One journal line as Python values, exactly as `json.loads` reads it; orjson (8x faster
+    on a trial record's floats) where it is known to agree: strict JSON without integers of 19
+    or more digits (orjson reads those beyond 64 bits as floats). NaN, huge exponents, lone
+    surrogates and the like fail in orjson and go to `json`, which decides."""
+    shapes = line.translate(_NUMBER_SHAPES)
+    if _LONG_INTEGER not in shapes and not shapes.startswith(_LONG_INTEGER[1:]):
+        try:
+            return orjson.loads(line)
+        except orjson.JSONDecodeError:
+            pass
+    return json.loads(line.decode("utf-8"))
+
+
 def _parse_record(line: bytes, schema: RowSchema | None = None, declared: bool = False) -> tuple[dict | None, str]:
     """The record on `line`, or None and why it is not one."""
     try:
-        record = json.loads(line.decode("utf-8"))
+        record = loads_line(line)
     except (UnicodeDecodeError, ValueError) as exc:
         return None, f"not JSON ({type(exc).__name__})"
     problem = _record_problem(record, schema, declared)
@@ -443,7 +466,7 @@ def _record_problem(record: Any, schema: RowSchema | None, declared: bool) -> st
         columns = [progress[f] for f in PROGRESS_FIELDS if f in progress]
         if len({len(c) for c in columns}) != 1:
             return "progress columns differ in length"
-        if not all(type(v) in _NUMBER_OR_NONE for c in columns for v in c):
+        if not all(set(map(type, c)) <= _NUMBER_OR_NONE for c in columns):  # map: no Python loop
             return "progress holds something other than numbers"
     return ""
 
@@ -451,6 +474,7 @@ def _record_problem(record: Any, schema: RowSchema | None, declared: bool) -> st
 _INT_LIMIT = 2**63
 _NUMBER = frozenset({int, float})
 _NUMBER_OR_NONE = frozenset({int, float, type(None)})
+_LIST, _THREE = frozenset({list}), frozenset({3})
 _ALLOWED = {
     "float64": frozenset({int, float, type(None)}),
     "int64": frozenset({int, type(None)}),
@@ -471,16 +495,11 @@ def _type_table(schema: RowSchema) -> dict[str, frozenset[type]]:
 
 
 def _is_points(path: Any) -> bool:
-    """A list of [x, y, z] numbers (numpy checks long paths, Python short ones)."""
+    """A list of [x, y, z] numbers (type checks through `map`: no Python loop per point)."""
     if type(path) is not list:
         return False
-    if len(path) > 64:
-        try:
-            arr = np.asarray(path, dtype=float)
-        except (TypeError, ValueError):
-            return False
-        return arr.ndim == 2 and arr.shape[1] == 3
-    return all(type(p) is list and len(p) == 3 and all(type(v) in _NUMBER for v in p) for p in path)
+    return (set(map(type, path)) <= _LIST and set(map(len, path)) <= _THREE
+            and set(map(type, itertools.chain.from_iterable(path))) <= _NUMBER)
 
 
 @dataclass
@@ -762,7 +781,7 @@ def _stream(journal: Path, entries: list[_Entry], schema: RowSchema, runs: _Tabl
     with open(journal, "rb") as fh:
         for entry in entries:
             fh.seek(entry.offset)
-            record = json.loads(fh.read(entry.length).decode("utf-8"))
+            record = loads_line(fh.read(entry.length))
             row = record["row"]
             batch.append(row)
             ident = (row["run_key"], row["planner"], row["world"], row["trial"])

@@ -6,6 +6,7 @@ folder all describe a trial with this one type; its `key` names it on disk.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from dataclasses import dataclass, field, replace
@@ -39,7 +40,8 @@ def _plain(value: Any) -> Any:
 @dataclass(frozen=True)
 class Component:
     """A configured plugin: its registered id, its resolved parameters (defaults included) and
-    the label that tells two configurations of one id apart."""
+    the label that tells two configurations of one id apart. Like the trial, a value: its
+    `params` are not changed after it is made (their JSON is computed once)."""
 
     id: str
     params: dict[str, Any] = field(default_factory=dict)
@@ -49,12 +51,20 @@ class Component:
     def name(self) -> str:
         return self.label or self.id
 
-    @property
+    @cached_property
     def params_json(self) -> str:
         return canonical_json(self.params)
 
+    @cached_property
+    def _plain_params(self) -> dict[str, Any]:
+        return json.loads(self.params_json)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "label": self.name, "params": json.loads(self.params_json)}
+        return {"id": self.id, "label": self.name, "params": copy.deepcopy(self._plain_params)}
+
+    def _key_dict(self) -> dict[str, Any]:
+        """`to_dict` without the copy, for hashing only (the parent hashes every trial)."""
+        return {"id": self.id, "label": self.name, "params": self._plain_params}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Component:
@@ -83,27 +93,30 @@ class Trial:
     smoother: Component = field(default_factory=lambda: Component("none"))
 
     def to_dict(self) -> dict[str, Any]:
+        return self._as_dict(Component.to_dict)
+
+    def _as_dict(self, component: Any) -> dict[str, Any]:
         return {
-            "world": self.world.to_dict(),
-            "planner": self.planner.to_dict(),
+            "world": component(self.world),
+            "planner": component(self.planner),
             "index": self.index,
             "seed": self.seed,
             "budget": self.budget.to_dict(),
             "vehicle": self.vehicle.to_dict(),
-            "cost": self.cost.to_dict(),
+            "cost": component(self.cost),
             "problem": self.problem,
-            "currents": self.currents.to_dict(),
+            "currents": component(self.currents),
             "start_time_s": self.start_time_s,
-            "score_currents": None if self.score_currents is None else self.score_currents.to_dict(),
+            "score_currents": None if self.score_currents is None else component(self.score_currents),
             "limits": self.limits,
-            "smoother": self.smoother.to_dict(),
+            "smoother": component(self.smoother),
         }
 
     @cached_property
     def key(self) -> str:
         """Hash of the whole resolved configuration: equal keys mean the same trial (computed
         once per trial: the parent asks for it several times per recorded row)."""
-        return hashlib.sha256(canonical_json(self.to_dict()).encode()).hexdigest()[:16]
+        return hashlib.sha256(canonical_json(self._as_dict(Component._key_dict)).encode()).hexdigest()[:16]
 
     @cached_property
     def plan_key(self) -> str:

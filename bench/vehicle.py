@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from bench.errors import ConfigError
@@ -49,7 +49,7 @@ class Vehicle:
     max_depth: float = 4500.0  # metres below the surface (depth rating)
 
     def to_dict(self) -> dict[str, float]:
-        return asdict(self)
+        return {name: getattr(self, name) for name in _FIELD_NAMES}
 
     def power_w(self, speed: float) -> float:
         return self.hotel_power_w + self.drag_k * speed**3
@@ -79,6 +79,9 @@ class Vehicle:
                 raise ConfigError(f"[vehicle]: unknown key {key!r}; known: {', '.join(known)}")
             changes[key] = _number(key, value)
         return replace(self, **changes)
+
+
+_FIELD_NAMES = tuple(f.name for f in fields(Vehicle))  # every field is a float: no deep copy
 
 
 def parse_vehicle_assignment(text: str) -> tuple[str, float]:

@@ -223,8 +223,11 @@ def rrtstar_figures(registry, world: World, seconds: float, repeats: int) -> dic
 
 
 def astar_figures(registry) -> dict[str, float]:
+    """A* solve CPU time at two lattice sizes, after an untimed run that compiles (or loads from
+    the numba cache) every kernel: a fresh checkout must not time the compiler."""
     out = {}
-    for key, spacing in (("astar_2m_nodes", "125,125,25"), ("astar_125m", "125,125,125")):
+    for key, spacing in (("warm_up", "250,250,250"), ("astar_2m_nodes", "125,125,25"),
+                         ("astar_125m", "125,125,125")):
         world = registry.make_world_factory("paper", lattice_spacing=spacing).build()
         problem = Problem(world, world.start, world.goal)
         planner = registry.make_planner("astar")
@@ -235,6 +238,8 @@ def astar_figures(registry) -> dict[str, float]:
         c2 = time.process_time()
         if not result.status:
             raise RuntimeError(f"A* failed at {spacing}: {result.message}")
+        if key == "warm_up":
+            continue
         out[f"{key}_s"] = c2 - c1
         out[f"{key}_prepare_s"] = c1 - c0
         out[f"{key}_nodes"] = float(problem.lattice.n_nodes)

@@ -70,6 +70,32 @@ def _run_items(planner: Planner, n: int, jobs: int = 2) -> list:
     return got
 
 
+class HangsInSolve(Planner):
+    capabilities = PlannerCapabilities(counts_iterations=False)
+
+    def solve(self, problem, ptc):
+        while True:  # ignores ptc on purpose
+            time.sleep(0.02)
+
+
+def test_a_reused_worker_is_held_to_the_limit_of_the_phase_it_is_in():
+    """Phase reports travel apart from records; a shared worker that recorded trials before
+    (each ending in the record phase) and then hangs in solve is killed at the solve limit."""
+    world = hill_world()
+    ctx = TrialContext(RowSchema.with_metrics([]), [], 50.0, {"hills": world},
+                       {"who": WhoAmI(), "hangs": HangsInSolve()})
+    items = [WorkItem(Trial(Component("hills"), Component("who"), i + 1, i, Budget(1.0))) for i in range(3)]
+    items.append(WorkItem(Trial(Component("hills"), Component("hangs"), 1, 0, Budget(1.0))))
+    got = []
+    started = time.monotonic()
+    LocalExecutor(ctx, 1, lambda _: Limits(30, 0.5, 60), lambda _: False).run(items, got.append)
+    waited = time.monotonic() - started
+    assert len({r.row["error"] for r in got[:3]}) == 1  # one worker ran them all (its pid)
+    hang = got[3].row
+    assert hang["status"] == "timeout" and "0.5 s in solve" in hang["error"], hang["error"]
+    assert waited < 20  # not the record limit (60 s) nor the prepare limit (30 s)
+
+
 @pytest.mark.parametrize(("planner", "expect_fresh"), [(WhoAmI(), False), (FreshWhoAmI(), True)])
 def test_shared_workers_are_reused_fresh_planners_get_a_process_each(planner, expect_fresh):
     got = _run_items(planner, 8)

@@ -164,12 +164,11 @@ def small_disk(tmp_path):
 def _fill(folder: Path) -> Path:
     """Take every free byte of the file system `folder` is on."""
     filler = folder / "filler.bin"
-    with open(filler, "wb") as fh:
+    with open(filler, "wb", buffering=0) as fh:  # unbuffered: closing has nothing left to flush
         block = b"\0" * 65536
         try:
             while True:
                 fh.write(block)
-                fh.flush()
         except OSError:
             pass
     return filler

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import math
 import os
 import signal
 import subprocess
@@ -19,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bench import storage
 from bench.errors import UsageError
@@ -168,6 +171,55 @@ def test_damaged_lines_are_skipped_with_a_warning_naming_each(tmp_path: Path) ->
     with pytest.warns(storage.JournalWarning):
         assert [r["row"]["run_key"] for r in storage.read_journal(run_dir)][-1] == "k0000003"
     assert (run_dir / storage.JOURNAL).read_bytes().endswith(b"\n")
+
+
+_JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.floats() | st.integers(min_value=-(10**30), max_value=10**30)
+    | st.text(st.characters(), max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=4),
+    max_leaves=20,
+)
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal values of equal types all the way down (NaN equals NaN, 1 is not 1.0)."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, float):
+        return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1, a) == math.copysign(1, b))
+    if isinstance(a, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
+    return a == b
+
+
+@settings(max_examples=400, deadline=None)
+@given(_JSON_VALUES, st.booleans())
+def test_journal_lines_read_exactly_as_the_json_module_reads_them(value: object, ascii_only: bool) -> None:
+    """The fast reader (orjson where it agrees) gives json.loads's values and types, NaN, inf,
+    huge integers and lone surrogates included, and fails where it fails."""
+    line = json.dumps(value, ensure_ascii=ascii_only).encode("utf-8", "surrogatepass")
+    try:
+        expected = json.loads(line.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        with pytest.raises(type(exc)):
+            storage.loads_line(line)
+        return
+    assert _same(storage.loads_line(line), expected)
+
+
+@pytest.mark.parametrize("line", [b'{"a":99999999999999999999}', b'{"a":-9223372036854775809}', b'{"a":1e400}',
+                                  b'{"a":NaN,"b":-Infinity}', b'{"a":"\\ud800"}', b'{"a":1,"a":2.5}',
+                                  b'{"a":-0.0,"b":5e-324}', b'\xff\xfe', b"[1, 2", b""])
+def test_journal_line_edge_cases_read_as_json_reads_them(line: bytes) -> None:
+    try:
+        expected = json.loads(line.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        with pytest.raises(type(exc)):
+            storage.loads_line(line)
+        return
+    assert _same(storage.loads_line(line), expected)
 
 
 def test_many_damaged_lines_give_a_bounded_number_of_warnings(tmp_path: Path) -> None:
