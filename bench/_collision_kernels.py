@@ -21,7 +21,10 @@ decide the obstacle part). Everything here takes plain arrays; `TerrainKernels` 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -461,6 +464,19 @@ def classify(
     if obs.shape[0] and near_obstacle(ax, ay, az, bx, by, bz, fpar[F_RADIUS], obs):
         code |= NEAR_OBSTACLE
     return code
+
+
+def compiled_entry(dispatcher: Any, *example: Any) -> Callable[..., Any]:
+    """The machine-code entry of `dispatcher` for the argument types of `example` (compiled, or
+    loaded from numba's cache, now). Calling it skips numba's dispatch, which resolves the type
+    of every argument on every call: for a point check with fifteen arguments that is most of
+    the call. The entry still checks each argument as it converts it (a wrong type raises
+    TypeError); the dispatcher itself is returned where numba offers no entry."""
+    dispatcher(*example)
+    try:
+        return dispatcher.overloads[tuple(numba.typeof(v) for v in example)].entry_point
+    except (AttributeError, KeyError, TypeError):
+        return dispatcher
 
 
 @njit(cache=True)

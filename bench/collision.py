@@ -37,8 +37,10 @@ from bench._collision_kernels import (
     UNSURE,
     box_max,
     cell_step,
+    classify,
     classify_arrays,
     classify_many,
+    compiled_entry,
     max_pyramid,
 )
 from bench.effort import EffortCounter
@@ -47,8 +49,12 @@ from bench.seabed_tiles import DEFAULT_CACHE_BYTES, TILE_CELLS, SeabedTiles, bvh
 if TYPE_CHECKING:
     from bench.world import World
 
-_F64 = np.dtype(np.float64)
+Point = np.ndarray | tuple[float, float, float]  # a tuple skips making an array per query
 _CHUNK = 200_000  # segments per compiled batch: bounds the memory of the effort bookkeeping
+
+
+def _xyz_list(p: object) -> list[float]:
+    return np.asarray(p, dtype=float).reshape(3).tolist()
 
 
 @dataclass
@@ -124,6 +130,8 @@ class CollisionChecker:
     def _warm_up(self) -> None:
         """Compile (or load) the kernels now, so forked trials never pay for it."""
         p = np.asarray(self.bounds[0], dtype=float)
+        x, y, z = p.tolist()
+        self._classify = compiled_entry(classify, x, y, z, x, y, z, *self._k)
         classify_arrays(p, p, *self._k)
         classify_many(p[None], p[None], *self._k)
         box_max(p[0], p[0], p[1], p[1], *self._box_args)
@@ -245,16 +253,17 @@ class CollisionChecker:
             free[idx] = self._resolve(q, q, int(codes[idx]))
         return free
 
-    def point_free(self, p: np.ndarray) -> bool:
-        if p.__class__ is not np.ndarray or p.dtype is not _F64:
-            p = np.asarray(p, dtype=float).reshape(3)
+    def point_free(self, p: Point) -> bool:
+        """Exact: the sphere at `p` is inside the bounds and touches nothing. `p` is an array or
+        a tuple of three floats (what the OMPL adapter passes: no array per state)."""
+        x, y, z = p if p.__class__ is tuple and len(p) == 3 else _xyz_list(p)
         self.effort.point_checks += 1
-        code = classify_arrays(p, p, *self._k)
+        code = self._classify(x, y, z, x, y, z, *self._k)
         if code == FREE:
             return True
         if code == HIT:
             return False
-        q = tuple(p.tolist())
+        q = (float(x), float(y), float(z))
         return self._resolve(q, q, code)
 
     # -- segments ----------------------------------------------------------------------------------
@@ -278,21 +287,20 @@ class CollisionChecker:
         self.effort.swept_length_m += swept
         return out
 
-    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        if a.__class__ is not np.ndarray or a.dtype is not _F64:
-            a = np.asarray(a, dtype=float).reshape(3)
-        if b.__class__ is not np.ndarray or b.dtype is not _F64:
-            b = np.asarray(b, dtype=float).reshape(3)
-        ta, tb = a.tolist(), b.tolist()
+    def segment_free(self, a: Point, b: Point) -> bool:
+        """Exact: the sphere swept from `a` to `b` stays in bounds and free (points as in
+        `point_free`)."""
+        ax, ay, az = a if a.__class__ is tuple and len(a) == 3 else _xyz_list(a)
+        bx, by, bz = b if b.__class__ is tuple and len(b) == 3 else _xyz_list(b)
         effort = self.effort
         effort.segment_checks += 1
-        effort.swept_length_m += math.dist(ta, tb)
-        code = classify_arrays(a, b, *self._k)
+        effort.swept_length_m += math.dist((ax, ay, az), (bx, by, bz))
+        code = self._classify(ax, ay, az, bx, by, bz, *self._k)
         if code == FREE:
             return True
         if code == HIT:
             return False
-        return self._resolve(tuple(ta), tuple(tb), code)
+        return self._resolve((float(ax), float(ay), float(az)), (float(bx), float(by), float(bz)), code)
 
     # -- FCL only: the checker of record -----------------------------------------------------------
     def _buried(self, a: np.ndarray, b: np.ndarray) -> bool:

@@ -6,7 +6,7 @@ adapter and through an empty validity callback on the same world, one and two wo
 on the same aco_pso campaign. Targets (issue 11) are printed beside the figures.
 
 - `segment_check_us`, `point_check_us`: one motion / state check as the OMPL adapter makes it
-  (`segment_free(_xyz(s1), _xyz(s2))` on real OMPL states), replaying the motions RRT* (default
+  (`segment_free((s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2]))` on real OMPL states), replaying the motions RRT* (default
   range) asked on `paper`, and uniform states for the point checks; `fcl_only_segment_check_us`
   the same motions through `segment_free_fcl` (no height bounds);
 - `disagreements` between the fast path and the FCL-only path over `queries` queries (the
@@ -182,15 +182,17 @@ def query_figures(registry, world: World, seconds: float, max_fcl: int) -> dict[
     s2, _ = ompl_states([b for _, b in segments])
     sp, _ = ompl_states(uniform)
     seg_free, pt_free = checker.segment_free, checker.point_free
-    out = {
-        "segment_check_us": time_per_call(lambda a, b: seg_free(_xyz(a), _xyz(b)), list(zip(s1, s2, strict=True))),
-        "point_check_us": time_per_call(lambda p: pt_free(_xyz(p)), [(p,) for p in sp]),
+    out = {  # called as the OMPL adapter's validity callbacks call them (states as tuples)
+        "segment_check_us": time_per_call(lambda a, b: seg_free((a[0], a[1], a[2]), (b[0], b[1], b[2])),
+                                          list(zip(s1, s2, strict=True))),
+        "point_check_us": time_per_call(lambda p: pt_free((p[0], p[1], p[2])), [(p,) for p in sp]),
         "rrtstar_motions_recorded": float(len(segments)),
     }
     calls = checker.fcl_calls
     pick = rng.permutation(len(segments))[: max_fcl // 2]
     pairs = [(s1[i], s2[i]) for i in pick]
-    out["fast_segment_check_us_same_queries"] = time_per_call(lambda a, b: seg_free(_xyz(a), _xyz(b)), pairs, 1)
+    out["fast_segment_check_us_same_queries"] = time_per_call(
+        lambda a, b: seg_free((a[0], a[1], a[2]), (b[0], b[1], b[2])), pairs, 1)
     fcl_seg = checker.segment_free_fcl
     out["fcl_only_segment_check_us"] = time_per_call(lambda a, b: fcl_seg(_xyz(a), _xyz(b)), pairs, 1)
     # agreement: recorded motions, uniform states, then tangent queries up to `max_fcl`

@@ -169,25 +169,25 @@ def solve_geometric(planner_config: Any, problem: Problem, ptc: TerminationCondi
     recorder = ProgressRecorder(problem.effort)
     monitor = _Monitor(ptc, recorder)
     checker = problem.checker
-    point_free, segment_free = checker.point_free, checker.segment_free
+    point_free, segment_free = checker.point_free, checker.segment_free  # points as tuples: no array per query
     if planner_config.poll_in_callbacks:
         # once the condition says stop, the planner only finishes its current step (PRM*: the
         # k motions of one new state): answered "invalid" without a query, so no check is made
         # past the budget and every edge of the solution was really checked
 
         def valid(s: Any) -> bool:
-            return not monitor() and point_free(_xyz(s))
+            return not monitor() and point_free((s[0], s[1], s[2]))
 
         def motion_free(s1: Any, s2: Any) -> bool:
-            return not monitor() and segment_free(_xyz(s1), _xyz(s2))
+            return not monitor() and segment_free((s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2]))
 
     else:
 
         def valid(s: Any) -> bool:
-            return point_free(_xyz(s))
+            return point_free((s[0], s[1], s[2]))
 
         def motion_free(s1: Any, s2: Any) -> bool:
-            return segment_free(_xyz(s1), _xyz(s2))
+            return segment_free((s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2]))
 
     kind = getattr(planner_config, "state_space", "real")
     auv = None if kind == "real" else _AUVSpace(kind, problem)

@@ -255,9 +255,11 @@ def _disagreements(kind: str, r: float, seed: int, tile_cells: int) -> tuple[lis
     batch = np.concatenate([checker.points_free(pts), checker.segments_free(a[len(pts) :], b[len(pts) :])])
     for n, (p, q) in enumerate(zip(a, b, strict=True)):
         fast = checker.point_free(p) if n < len(pts) else checker.segment_free(p, q)
+        tp, tq = tuple(p.tolist()), tuple(q.tolist())  # as the OMPL adapter passes them
+        as_tuples = checker.point_free(tp) if n < len(pts) else checker.segment_free(tp, tq)
         record = checker.segment_free_fcl(p, q)
-        if not (fast == batch[n] == record):
-            bad.append(("fast path", p.tolist(), q.tolist(), bool(fast), bool(batch[n]), record))
+        if not (fast == as_tuples == batch[n] == record):
+            bad.append(("fast path", p.tolist(), q.tolist(), bool(fast), bool(as_tuples), bool(batch[n]), record))
         if record != ref.segment_free(p, q, r) and not ref.tangent(p, q, r):
             bad.append(("fcl tiles", p.tolist(), q.tolist(), record))
     return bad, checker
@@ -427,3 +429,18 @@ def test_inspect_path_of_a_colliding_and_a_degenerate_path() -> None:
     assert checker.inspect_path(np.zeros((0, 3))).collision_free is False
     one = checker.inspect_path(path[:1])
     assert one.collision_free and one.min_clearance_m == pytest.approx(checker.clearance(path[:1])[0])
+
+
+def test_single_queries_take_arrays_and_tuples_and_refuse_garbage() -> None:
+    checker = CollisionChecker(world_of("hills"), 100.0)
+    above = np.array([1000.0, 4000.0, 1000.0])  # the seabed is at 342 m there, the top at 1600 m
+    assert checker.point_free(above) and checker.point_free(tuple(above.tolist()))
+    assert checker.point_free([1000, 4000, 1000])  # anything numpy reads as three numbers
+    assert not checker.point_free((1000.0, 4000.0, 400.0))  # 58 m above the seabed: too close
+    for bad in [(math.nan, 4000.0, 1000.0), (1000.0, math.inf, 1000.0), (1e308, 1e308, 1e308)]:
+        assert not checker.point_free(bad) and not checker.segment_free(bad, tuple(above.tolist()))
+    for garbage in [("a", 1.0, 2.0), (None, 1.0, 2.0), (1.0, 2.0), [1.0, 2.0, 3.0, 4.0], "abc"]:
+        with pytest.raises((TypeError, ValueError)):
+            checker.point_free(garbage)
+        with pytest.raises((TypeError, ValueError)):
+            checker.segment_free(above, garbage)
