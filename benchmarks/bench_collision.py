@@ -12,7 +12,8 @@ on the same aco_pso campaign. Targets (issue 11) are printed beside the figures.
 - `disagreements` between the fast path and the FCL-only path over `queries` queries (the
   recorded motions, uniform states, and tangent and near-surface queries);
 - `rrtstar_iterations_per_cpu_s` vs `empty_callback_iterations_per_cpu_s` (validity callbacks
-  that return True at once);
+  that return True at once); `rrtstar_checker_cpu_share`: the part of an RRT* run's CPU spent
+  in seabench's checker (its point and motion checks at the per-query CPU measured above);
 - `astar_2m_nodes_s`: A* on `paper` at lattice spacing 125,125,25 m (2.3 M nodes; issue 11 says
   "lambda = 125 m (2.3 M nodes)": 125 m in all three axes gives 0.48 M nodes, also reported);
 - `grid_2000_prepare_s`, `grid_2000_peak_rss_mb`: a 2000 x 2000-cell `grid` world in a fresh
@@ -60,6 +61,7 @@ TARGETS = {  # key: (comparison, target, unit)
     "queries": (">=", 100_000, ""),
     "rrtstar_iterations_per_cpu_s": (">=", "50 % of the empty callback's", "/s"),
     "empty_callback_iterations_per_cpu_s": ("", None, "/s"),
+    "rrtstar_checker_cpu_share": ("<=", 0.5, ""),
     "astar_2m_nodes_s": ("<=", 10.0, "CPU s"),
     "grid_2000_prepare_s": ("<=", 10.0, "CPU s"),
     "grid_2000_peak_rss_mb": ("<=", 2048.0, "MB"),
@@ -82,11 +84,11 @@ class _Recorder:
         return getattr(self.checker, name)
 
     def point_free(self, p):
-        self.points.append(tuple(p.tolist()))
+        self.points.append(tuple(map(float, p)))
         return self.checker.point_free(p)
 
     def segment_free(self, a, b):
-        self.segments.append((tuple(a.tolist()), tuple(b.tolist())))
+        self.segments.append((tuple(map(float, a)), tuple(map(float, b))))
         return self.checker.segment_free(a, b)
 
 
@@ -114,15 +116,18 @@ def _with_checker(world: World, checker, fn):
         del world.checker
 
 
-def rrtstar_rate(registry, world: World, checker, seconds: float) -> tuple[float, object]:
-    """RRT* iterations per CPU second through the real adapter, with `checker` behind it."""
+def rrtstar_rate(registry, world: World, checker, seconds: float) -> tuple[float, dict[str, float]]:
+    """RRT* iterations per CPU second through the real adapter, with `checker` behind it, and
+    the run's CPU seconds and query counts."""
 
     def run():
         problem = Problem(world, world.start, world.goal, budget=Budget(time_limit=seconds, clock="cpu"))
         ptc = problem.termination()
         c0 = time.process_time()
-        result = registry.make_planner("rrtstar").solve(problem, ptc)
-        return ptc.iterations / (time.process_time() - c0), result
+        registry.make_planner("rrtstar").solve(problem, ptc)
+        cpu = time.process_time() - c0
+        return ptc.iterations / cpu, {"cpu_s": cpu, "points": problem.effort.point_checks,
+                                      "segments": problem.effort.segment_checks}
 
     return _with_checker(world, checker, run)
 
@@ -215,13 +220,20 @@ def query_figures(registry, world: World, seconds: float, max_fcl: int) -> dict[
 
 
 # -- planners ---------------------------------------------------------------------------------------
-def rrtstar_figures(registry, world: World, seconds: float, repeats: int) -> dict[str, float]:
-    real, empty = [], []
+def rrtstar_figures(registry, world: World, seconds: float, repeats: int, point_us: float,
+                    segment_us: float) -> dict[str, float]:
+    """RRT* rates with the real checker and with empty callbacks, alternating; the checker's
+    share of RRT*'s CPU: its queries of each run at the per-query CPU measured on RRT*'s own
+    queries in this run (`query_figures`), over the run's CPU."""
+    real, empty, share = [], [], []
     for _ in range(repeats):  # alternate, so both see the same machine load
-        real.append(rrtstar_rate(registry, world, world.checker(RADIUS), seconds)[0])
+        rate, run = rrtstar_rate(registry, world, world.checker(RADIUS), seconds)
+        real.append(rate)
+        share.append((run["points"] * point_us + run["segments"] * segment_us) / 1e6 / run["cpu_s"])
         empty.append(rrtstar_rate(registry, world, _EmptyChecker(), seconds)[0])
     r, e = float(np.median(real)), float(np.median(empty))
-    return {"rrtstar_iterations_per_cpu_s": r, "empty_callback_iterations_per_cpu_s": e, "rrtstar_share_of_ceiling": r / e}
+    return {"rrtstar_iterations_per_cpu_s": r, "empty_callback_iterations_per_cpu_s": e,
+            "rrtstar_share_of_ceiling": r / e, "rrtstar_checker_cpu_share": float(np.median(share))}
 
 
 def astar_figures(registry) -> dict[str, float]:
@@ -420,7 +432,8 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     out: dict[str, float] = {"load_average": os.getloadavg()[0]}
     quick = args.quick
     out.update(query_figures(registry, paper, 1.0 if quick else 3.0, 20_000 if quick else 120_000))
-    out.update(rrtstar_figures(registry, paper, 0.5 if quick else 2.0, 1 if quick else 3))
+    out.update(rrtstar_figures(registry, paper, 0.5 if quick else 2.0, 1 if quick else 3,
+                               out["point_check_us"], out["segment_check_us"]))
     out.update(astar_figures(registry))
     out.update(grid_figures(args.grid_cells, "grid_2000"))
     out.update(large_world_figures(registry))
