@@ -253,6 +253,7 @@ class _Proc:
     phases: int  # read end of the worker's phase reports (non-blocking)
     shared: bool
     item: WorkItem | None = None
+    limits: Limits | None = None  # of `item`
     phase: str = "prepare"
     deadline: float = float("inf")  # the hard limit of `phase`
     recheck: float = float("inf")  # no later phase can be past its limit before this
@@ -342,7 +343,7 @@ class LocalExecutor:
                 _shared_main, (self.ctx, self.memory_limit_mb, self.log_dir), shared=True
             )
             proc.conn.send(item)
-        proc.item = item
+        proc.item, proc.limits = item, self.limits(item)
         self._enter(proc, "prepare", time.monotonic())
         self._busy.append(proc)
 
@@ -360,28 +361,25 @@ class LocalExecutor:
         os.set_blocking(phases_in, False)
         return _Proc(process, parent_end, phases_in, shared)
 
-    def _enter(self, proc: _Proc, phase: str, began: float) -> None:
-        assert proc.item is not None
+    @staticmethod
+    def _enter(proc: _Proc, phase: str, began: float) -> None:
+        assert proc.limits is not None
         proc.phase = phase
-        proc.deadline = began + getattr(self.limits(proc.item), f"{phase}_s")
-        self._looked(proc)
+        proc.deadline = began + getattr(proc.limits, f"{phase}_s")
+        LocalExecutor._looked(proc)
 
-    def _looked(self, proc: _Proc) -> None:
+    @staticmethod
+    def _looked(proc: _Proc) -> None:
         """The parent knows `proc`'s phase as of now: a phase that begins later ends no sooner
         than now + its limit, so the next look is due by then."""
-        assert proc.item is not None
-        limits = self.limits(proc.item)
+        limits = proc.limits
+        assert limits is not None
         later = (limits.solve_s, limits.record_s) if proc.phase == "prepare" else (limits.record_s,)
         proc.recheck = time.monotonic() + min(later)
 
     def _read_phase(self, proc: _Proc) -> None:
         """Take in the worker's phase reports since the last look (the latest counts)."""
-        data = b""
-        with contextlib.suppress(OSError):  # BlockingIOError: nothing new
-            while chunk := os.read(proc.phases, _PHASE_READ):
-                data += chunk
-                if len(chunk) < _PHASE_READ:
-                    break
+        data = _drain(proc.phases)
         if len(data) >= _PHASE_MESSAGE.size:
             index, began = _PHASE_MESSAGE.unpack_from(data, len(data) - _PHASE_MESSAGE.size)
             self._enter(proc, PHASES[index], began)
@@ -426,7 +424,7 @@ class LocalExecutor:
             self._read_phase(proc)  # a phase that began just now has a deadline of its own
         if time.monotonic() > proc.deadline:
             self._kill(proc)
-            limit = getattr(self.limits(item), f"{proc.phase}_s")
+            limit = getattr(proc.limits, f"{proc.phase}_s")
             what = {"prepare": "prepare", "solve": "solve", "record": "validation and metrics"}[proc.phase]
             msg = f"killed after the hard limit of {limit:g} s in {what} (it did not stop)"
             if proc.phase == "prepare":
@@ -437,7 +435,7 @@ class LocalExecutor:
     def _release(self, proc: _Proc, keep: bool) -> None:
         proc.item = None
         if keep and proc.process.is_alive():
-            _discard_pending(proc.phases)  # the finished item's reports: all sent before its record
+            _drain(proc.phases)  # the finished item's reports (all sent before its record): dropped
             self._idle.append(proc)
             return
         proc.process.join(timeout=5)
@@ -483,10 +481,13 @@ class LocalExecutor:
         self._idle = []
 
 
-def _discard_pending(fd: int) -> None:
-    with contextlib.suppress(OSError):  # BlockingIOError: nothing left
-        while os.read(fd, _PHASE_READ):
-            pass
+def _drain(fd: int) -> bytes:
+    """Everything waiting on a non-blocking pipe (whole phase messages: each write is atomic)."""
+    data = b""
+    with contextlib.suppress(OSError):  # BlockingIOError: nothing (more) to read
+        while chunk := os.read(fd, _PHASE_READ):
+            data += chunk
+    return data
 
 
 def death_message(code: int | None, memory_limit_mb: float | None = None) -> str:

@@ -194,32 +194,31 @@ def _same(a: object, b: object) -> bool:
     return a == b
 
 
+def _assert_read_as_json_reads(line: bytes) -> None:
+    """`loads_line` gives what json.loads gives (values and types), or fails as it fails."""
+    try:
+        expected = json.loads(line.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        with pytest.raises(type(exc)):
+            storage.loads_line(line)
+        return
+    assert _same(storage.loads_line(line), expected)
+
+
 @settings(max_examples=400, deadline=None)
 @given(_JSON_VALUES, st.booleans())
 def test_journal_lines_read_exactly_as_the_json_module_reads_them(value: object, ascii_only: bool) -> None:
     """The fast reader (orjson where it agrees) gives json.loads's values and types, NaN, inf,
     huge integers and lone surrogates included, and fails where it fails."""
     line = json.dumps(value, ensure_ascii=ascii_only).encode("utf-8", "surrogatepass")
-    try:
-        expected = json.loads(line.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        with pytest.raises(type(exc)):
-            storage.loads_line(line)
-        return
-    assert _same(storage.loads_line(line), expected)
+    _assert_read_as_json_reads(line)
 
 
 @pytest.mark.parametrize("line", [b'{"a":99999999999999999999}', b'{"a":-9223372036854775809}', b'{"a":1e400}',
                                   b'{"a":NaN,"b":-Infinity}', b'{"a":"\\ud800"}', b'{"a":1,"a":2.5}',
                                   b'{"a":-0.0,"b":5e-324}', b'\xff\xfe', b"[1, 2", b""])
 def test_journal_line_edge_cases_read_as_json_reads_them(line: bytes) -> None:
-    try:
-        expected = json.loads(line.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        with pytest.raises(type(exc)):
-            storage.loads_line(line)
-        return
-    assert _same(storage.loads_line(line), expected)
+    _assert_read_as_json_reads(line)
 
 
 def test_many_damaged_lines_give_a_bounded_number_of_warnings(tmp_path: Path) -> None:
