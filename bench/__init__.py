@@ -6,10 +6,15 @@ start-up) does not pay for numpy-heavy modules, pandas or trimesh until they are
 
 from __future__ import annotations
 
+import os
 from importlib import import_module
 from typing import Any
 
 __version__ = "0.1.0"
+
+# pyarrow's default allocator (mimalloc) reserves 1 GiB of address space at its first use, which
+# a worker's --memory-limit (RLIMIT_AS) would count as used: the system allocator reserves none.
+os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
 
 _LAZY = {
     "BenchError": "bench.errors",

@@ -143,12 +143,13 @@ def run(
             trials=trials, seed=seed, time_limit=time_limit, clock=clock,
             max_iterations=max_iterations, max_checks=max_checks, name=name, **execution,
         )
-    registry, plugins, _ = _registry()
     view = ProgressView(quiet)
+    view.phase("loading plugins")
     try:
+        registry, plugins, _ = _registry()
         outcome = run_campaign(
             exp, registry, results_dir, resume, view.trial, view.start, plugins,
-            plugin_files=_plugin_files(),
+            plugin_files=_plugin_files(), on_phase=view.phase,
         )
     except CampaignInterrupted as exc:
         view.stop()
@@ -206,8 +207,14 @@ def _plugin_files() -> tuple[str, ...]:
 
 
 class ProgressView:
-    """Trials done, failures, ETA: a live bar on a terminal, a plain line every
-    PLAIN_INTERVAL_S (and at the end) when stderr is a pipe or a file, nothing with --quiet."""
+    """What the campaign is doing, then trials done, failures, ETA.
+
+    On a terminal: a spinner naming each set-up phase (compiling kernels, building worlds,
+    solving references), then a live bar. When stderr is a pipe or a file: a set-up phase that
+    is still running after PLAIN_INTERVAL_S is one line (a set-up of seconds prints nothing, so a
+    bad input stays one error line), then a plain progress line every PLAIN_INTERVAL_S and at
+    the end. Nothing with --quiet.
+    """
 
     PLAIN_INTERVAL_S = 10.0
 
@@ -222,8 +229,43 @@ class ProgressView:
             TimeRemainingColumn(), console=err, auto_refresh=False, disable=not self.live,
         )
         self._task: Any = None
+        self._status: Any = None  # the set-up spinner (terminal)
+        self._timer: Any = None  # the delayed set-up line (pipe)
+
+    def phase(self, text: str) -> None:
+        """A set-up phase begins (the previous one ended)."""
+        if self.quiet:
+            return
+        if self.live:
+            from rich.text import Text
+
+            if self._status is None:
+                self._status = err.status(Text(text), spinner="dots")
+                self._status.start()
+            else:
+                self._status.update(Text(text))
+            return
+        import threading
+
+        self._cancel_timer()
+        self._timer = threading.Timer(self.PLAIN_INTERVAL_S, err.print, (f"{text} ...",),
+                                      {"markup": False, "highlight": False, "soft_wrap": True})
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _cancel_timer(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+    def _end_phases(self) -> None:
+        self._cancel_timer()
+        if self._status is not None:
+            self._status.stop()
+            self._status = None
 
     def start(self, total: int) -> None:
+        self._end_phases()
         self.total, self._t0 = total, time.monotonic()
         if self.live:
             self._task = self.bar.add_task("trials", total=total, failures=0)
@@ -252,6 +294,7 @@ class ProgressView:
         )
 
     def stop(self) -> None:
+        self._end_phases()
         if self.live:
             self.bar.stop()
 

@@ -33,6 +33,7 @@ import numpy as np
 from bench.currents import CurrentField, StillWater
 from bench.effort import EffortCounter
 from bench.hookspecs import hookimpl
+from bench.identity import canonical_json, object_identity
 from bench.params import Choice, Interval, Parameterized
 from bench.registry import CostSpec
 from bench.vehicle import Vehicle
@@ -45,6 +46,7 @@ _GOLDEN_ITERATIONS = 48  # brackets shrink to 0.618^48 ~ 1e-10 of the speed rang
 
 class PathCost(Protocol):
     name: str
+    cache_key: str  # what its edge costs depend on (`CostModel.cache_key`)
 
     def edge_costs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Cost of each straight segment a[i] -> b[i] (arrays of shape (..., 3))."""
@@ -327,6 +329,10 @@ class CostModel(Parameterized):
         bound.effort = effort
         return bound
 
+    def warm_up(self) -> None:
+        """Compile (or load) the kernels the cost calls, before the first trial (as
+        `bench.Planner.warm_up`); the field's own are its `warm_up`'s."""
+
     # -- what planners call ------------------------------------------------------------------------
     @property
     def time_dependent(self) -> bool:
@@ -404,16 +410,16 @@ class CostModel(Parameterized):
             total = total + c
         return total
 
-    def __repr__(self) -> str:  # the cache key of lattice edge tables: everything that matters
-        context = ""
-        if self.uses_currents:
-            v = self.vehicle
-            context = (
-                f"|speed={v.speed},{v.min_speed}..{v.max_speed},P={v.hotel_power_w},"
-                f"k={v.drag_k}|{self.currents.key or type(self.currents).__name__}"
-                f"|t0={self.start_time_s}"
-            )
-        return f"{type(self).__name__}({self.params_json()}){context}"
+    @property
+    def cache_key(self) -> str:
+        """What an edge's cost depends on (the key of lattice edge tables), derived: the cost's
+        id and parameters, the whole vehicle, and, for a cost in currents, the field's identity
+        and the start time."""
+        context = [self.currents.identity, self.start_time_s] if self.uses_currents else []
+        return canonical_json([object_identity(self), self.vehicle.to_dict(), *context])
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params_json()})"
 
 
 class PathLength(CostModel):
@@ -443,8 +449,6 @@ class PathLength(CostModel):
             return 0.0
         return float(self.edge_costs(path[:-1], path[1:]).sum())
 
-    def __repr__(self) -> str:
-        return "PathLength()"
 
 
 class TravelTime(CostModel):

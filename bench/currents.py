@@ -12,7 +12,9 @@ What a fast evaluator needs besides the velocity:
 - `max_speed`: an upper bound of |(u, v, w)| over the world at all times (admissible heuristics);
 - `length_scale_m` / `time_scale_s`: the scales over which the field changes (None: uniform in
   space / steady), from which costs choose their integration sub-step;
-- `key`: a deterministic text that identifies the field (cache keys for lattice edge tables).
+- `key`: the field's identity (cache keys for lattice edge tables), derived by the harness from
+  the factory's id, its resolved parameters (files by content) and the world (`build_field`);
+  a field nothing identifies gets a key of its own (`identity`), never another field's.
 
 `GriddedField` is the one gridded representation (regular world x/y axes, terrain-following or
 fixed levels, records in time); it is what model files are resampled to.
@@ -25,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bench.identity import object_identity, unique_token
 from bench.params import Parameterized
 
 try:
@@ -58,6 +61,18 @@ class CurrentField:
     def uniform(self) -> bool:
         return self.length_scale_m is None
 
+    def warm_up(self) -> None:
+        """Compile (or load) the kernels `velocity` calls, before the first trial (as
+        `bench.Planner.warm_up`); the harness calls it once per built field."""
+
+    @property
+    def identity(self) -> str:
+        """The cache key of this field: `key` as derived by `build_field` (or given by whoever
+        built it), else a token no other field shares."""
+        if not self.key:
+            self.key = unique_token(self)
+        return self.key
+
     def describe(self) -> dict[str, Any]:
         """Plain values for summaries and reports."""
         return {
@@ -69,7 +84,7 @@ class CurrentField:
         }
 
     def __repr__(self) -> str:
-        return self.key or type(self).__name__
+        return self.identity
 
 
 class StillWater(CurrentField):
@@ -94,10 +109,18 @@ class CurrentFactory(Parameterized):
         raise NotImplementedError
 
     def field_key(self, world: World) -> str:
-        """Deterministic identity of the field this factory builds for `world`."""
-        spec = getattr(self, "spec", None)
-        ident = spec.id if spec is not None else type(self).__name__
-        return f"{ident}{self.params_json()}@{world.name}{np.round(world.bounds, 3).tolist()}"
+        """Identity of the field this factory builds for `world`: the factory's id and resolved
+        parameters (files by content) and the world's content."""
+        return f"{object_identity(self)}@{world.identity}"
+
+
+def build_field(factory: CurrentFactory, world: World) -> CurrentField:
+    """The field `factory` builds for `world`, its key derived (`field_key`), whatever the
+    plugin wrote there: the one place fields are built."""
+    built = factory.build(world)
+    if isinstance(built, CurrentField):
+        built.key = factory.field_key(world)
+    return built
 
 
 def depth_below_surface(points: np.ndarray, surface_z: float) -> np.ndarray:
@@ -125,7 +148,7 @@ class GriddedField(CurrentField):
     zlev: np.ndarray  # (K,) or (nt, K, ny, nx)
     uvw: np.ndarray  # (nt, K, ny, nx, 3)
     water: np.ndarray  # (ny, nx) bool
-    key: str = "gridded"
+    key: str = ""
     name: str = "gridded"
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -150,6 +173,10 @@ class GriddedField(CurrentField):
         self.max_speed = float(np.linalg.norm(wet, axis=-1).max(initial=0.0))
         self.length_scale_m = min(self.dx, self.dy)
         self.time_scale_s = None if self.steady else float(np.diff(self.times).min())
+
+    def warm_up(self) -> None:
+        centre = np.array([[self.x[len(self.x) // 2], self.y[len(self.y) // 2], 0.0]])
+        self.velocity(centre, float(self.times[0]))
 
     def velocity(self, points: np.ndarray, t: Any = 0.0) -> np.ndarray:
         p = np.asarray(points, dtype=float)

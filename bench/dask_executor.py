@@ -56,9 +56,13 @@ _FRESH: dict[str, bool] = {}  # ... and whether it needs a fresh process
 
 
 def _context(spec: RemoteSpec) -> TrialContext:
+    from bench import jit
     from bench.plugins import load_registry
     from bench.schema import Column, RowSchema
+    from bench.warmup import warm_up_collision
 
+    jit.install()  # JIT work inside a trial is measured and kept out of its budget
+    warm_up_collision()  # kernels compiled here are inherited by every trial forked from here
     registry = load_registry(spec.plugin_files)
     metrics = [(m, registry.metrics[m], registry.metrics[m].load()) for m in spec.metric_ids]
     schema = RowSchema(Column(*c) for c in spec.schema)
@@ -72,6 +76,7 @@ def _context(spec: RemoteSpec) -> TrialContext:
         if pname not in ctx.planners:
             planner = registry.make_planner(trial.planner.id, **trial.planner.params)
             type(planner).preload()
+            planner.warm_up()
             ctx.planners[pname] = planner
         return ctx.worlds[wname], ctx.planners[pname]
 

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
+from bench import jit
 from bench.status import PlanStatus
 from bench.worker import TrialContext, TrialRecord, WorkItem, failure_record, run_item
 
@@ -49,7 +50,8 @@ _PR_SET_PDEATHSIG = 1
 LOG_CAP_BYTES = 1_000_000  # a trial's log is cut to this after the trial (with a note)
 LOG_FILE_LIMIT_BYTES = 64 * 2**20  # RLIMIT_FSIZE of a worker: a flood fails writes, not the disk
 IDLE_WAKE_S = 1.0  # the parent wakes at least this often (journal fsync, phase reports)
-PHASES = ("prepare", "solve", "record")
+PHASES = ("prepare", "solve", "record", "compile")  # compile: numba JIT work (bench.jit)
+COMPILE_HARD_S = 900.0  # JIT work in a worker: it pauses the phase's own limit, up to this
 _PHASE_MESSAGE = struct.Struct("<Bd")  # phase index, time.monotonic() when it began
 _PHASE_READ = _PHASE_MESSAGE.size * 455  # whole messages per read (each write is atomic)
 
@@ -61,6 +63,7 @@ class Limits:
     prepare_s: float
     solve_s: float
     record_s: float
+    compile_s: float = COMPILE_HARD_S
 
 
 # -- inside a worker ------------------------------------------------------------------------------
@@ -141,10 +144,22 @@ def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialCon
     log = _log_path(log_dir, item)
     _redirect_output(log)
 
+    current = ["prepare", time.monotonic()]  # the phase and when it began
+
+    def report(name: str, began: float) -> None:
+        os.write(phase_fd, _PHASE_MESSAGE.pack(PHASES.index(name), began))
+
     def phase(name: str) -> None:
-        os.write(phase_fd, _PHASE_MESSAGE.pack(PHASES.index(name), time.monotonic()))
+        current[:] = [name, time.monotonic()]
+        report(name, current[1])
+
+    def jit_ended(wall_s: float) -> None:  # the phase resumes, its limit moved by the JIT time
+        current[1] += wall_s
+        report(current[0], current[1])
 
     keep_going = True
+    jit.CLOCK.on_enter = lambda: report("compile", time.monotonic())
+    jit.CLOCK.on_exit = jit_ended
     try:
         record = run_item(item, ctx, phase)
     except MemoryError as exc:
@@ -159,6 +174,8 @@ def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialCon
         record = failure_record(item, ctx.schema, PlanStatus.ERROR,
                                 f"harness error in the worker: {type(exc).__name__}: {exc}")
         keep_going = not isinstance(exc, (SystemExit, KeyboardInterrupt))
+    finally:
+        jit.CLOCK.on_enter = jit.CLOCK.on_exit = None
     _close_log(log)
     _redirect_output(None)
     record.retire_worker = record.retire_worker or not keep_going  # the parent must not reuse us
@@ -374,7 +391,9 @@ class LocalExecutor:
         than now + its limit, so the next look is due by then."""
         limits = proc.limits
         assert limits is not None
-        later = (limits.solve_s, limits.record_s) if proc.phase == "prepare" else (limits.record_s,)
+        later = {"prepare": (limits.solve_s, limits.record_s), "solve": (limits.record_s,),
+                 "record": (limits.record_s,),  # JIT work ends by resuming the phase it paused
+                 "compile": (limits.prepare_s, limits.solve_s, limits.record_s)}[proc.phase]
         proc.recheck = time.monotonic() + min(later)
 
     def _read_phase(self, proc: _Proc) -> None:
@@ -425,7 +444,8 @@ class LocalExecutor:
         if time.monotonic() > proc.deadline:
             self._kill(proc)
             limit = getattr(proc.limits, f"{proc.phase}_s")
-            what = {"prepare": "prepare", "solve": "solve", "record": "validation and metrics"}[proc.phase]
+            what = {"prepare": "prepare", "solve": "solve", "record": "validation and metrics",
+                    "compile": "numba compilation"}[proc.phase]
             msg = f"killed after the hard limit of {limit:g} s in {what} (it did not stop)"
             if proc.phase == "prepare":
                 self.broken[pair_of(item)] = (PlanStatus.TIMEOUT, f"not run: {msg} (in an earlier trial)")

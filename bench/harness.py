@@ -28,6 +28,7 @@ import numpy as np
 
 from bench import storage
 from bench.alarms import alarm
+from bench.currents import build_field
 from bench.errors import ConfigError, UnknownName, UsageError
 from bench.executor import DiskFull, Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
@@ -93,6 +94,7 @@ class Campaign:
     reference: PreparedPlanner | None = None
     cost: Component = field(default_factory=lambda: Component("length"))
     suite: Any = None  # bench.suites.Suite when the campaign runs a suite
+    warm_up: dict[str, Any] = field(default_factory=dict)  # the kernels compiled before trials
 
     @property
     def budget(self) -> Budget:
@@ -313,7 +315,7 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
         cid = entry.id
     name = label or cid
     params = guarded(f"{what} {name!r} parameters", lambda: _plain_params(factory.get_params()))
-    built = guarded(f"{what} {name!r} on world {wname!r}", lambda: factory.build(pw.world))
+    built = guarded(f"{what} {name!r} on world {wname!r}", lambda: build_field(factory, pw.world))
     ends = np.stack([pw.world.start, pw.world.goal])
     with np.errstate(invalid="ignore"):
         velocity = np.asarray(built.velocity(ends, start_time_s), dtype=float)
@@ -334,9 +336,12 @@ def _select_metrics(exp: Experiment, registry: Registry) -> list[tuple[str, Metr
     return out
 
 
-def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
-    """Resolve names and parameters, build every world, check start and goal: all before trials."""
+def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | None = None) -> Campaign:
+    """Resolve names and parameters, build every world, check start and goal, compile every
+    kernel: all before trials. `on_phase(text)` hears what takes time (for the CLI)."""
     exp.validate()
+    say = on_phase or (lambda text: None)
+    warm = WarmUp(say)
     problems: list[str] = []
     planners: list[PreparedPlanner] = []
     for entry in exp.planners:
@@ -348,14 +353,17 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
         except UsageError as exc:
             problems.append(str(exc))
     problems += _method_label_problems(planners)
+    warm.step("collision checker", "bench.warmup.warm_up_collision", _warm_up_collision)  # worlds use it
     worlds: list[PreparedWorld] = []
     suite = None
     if exp.suite is not None:
+        say(f"building the worlds of suite {exp.suite!r}")
         try:
             suite, worlds = _suite_worlds(exp, registry)
         except UsageError as exc:
             problems.append(str(exc))
     for entry in exp.worlds if exp.suite is None else ():
+        say(f"building world {entry.name!r}")
         try:
             worlds.append(_make_world(registry, entry, exp.vehicle.safety_radius))
         except UsageError as exc:
@@ -370,6 +378,8 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
     if exp.suite is not None and (exp.currents is not None or exp.score_currents is not None):
         problems.append("a suite fixes the currents of each problem: drop [currents] / --currents")
     for pw in worlds if not problems else ():  # fields need good worlds; one line per problem
+        if exp.currents is not None or pw.world.currents is not None:
+            say(f"building the currents of world {pw.component.name!r}")
         try:
             pw.currents, pw.current_field = _build_currents(registry, exp.currents, pw, exp.start_time_s, "currents")
             if exp.score_currents is not None:
@@ -391,8 +401,105 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
         schema = RowSchema.with_metrics([c for _, spec, _ in metrics for c in spec.columns])
     except (SchemaError, TypeError, AttributeError) as exc:
         raise ConfigError(f"the metrics' column declarations clash: {exc}") from None
-    return Campaign(exp, registry, worlds, planners, trial_seeds(exp.seed, exp.trials), schema,
-                    metrics, reference, cost, suite)
+    campaign = Campaign(exp, registry, worlds, planners, trial_seeds(exp.seed, exp.trials), schema,
+                        metrics, reference, cost, suite)
+    _warm_up_components(campaign, warm)
+    campaign.warm_up = warm.record()
+    return campaign
+
+
+OnPhase = Callable[[str], None]
+
+
+def _warm_up_collision() -> None:
+    from bench.warmup import warm_up_collision
+
+    warm_up_collision()
+
+
+class WarmUp:
+    """The compile phase: each component's `warm_up` in this process, before any trial, so that
+    forked workers inherit compiled kernels (bench.jit). A warm-up that fails is a warning, not
+    a refusal: the kernels then compile inside the first trial, measured and kept out of its
+    budget."""
+
+    def __init__(self, say: OnPhase):
+        from bench import jit
+
+        self.say = say
+        self.clock = jit.install()
+        self.seconds: dict[str, float] = {}
+        self.compiled: dict[str, int] = {}
+
+    def step(self, what: str, where: str, fn: Callable[[], Any]) -> None:
+        import time
+        import warnings
+
+        from bench.jit import JitSpan
+
+        told = []
+
+        def compiling(kernel: str) -> None:
+            if not told:
+                told.append(kernel)
+                self.say(f"compiling numba kernels for {what} (first run only: later runs load "
+                         f"them from numba's cache)")
+
+        self.clock.on_compile = compiling
+        span = JitSpan().start()
+        t0 = time.perf_counter()
+        try:
+            guarded(f"{what} warm_up", fn)
+        except UsageError as exc:
+            warnings.warn(f"{exc}; its kernels compile inside its first trial instead ({where})",
+                          stacklevel=2)
+        finally:
+            self.clock.on_compile = None
+        span.stop()
+        self.seconds[what] = time.perf_counter() - t0
+        self.compiled[what] = span.compiles
+
+    def record(self) -> dict[str, Any]:
+        """For the manifest: seconds per component and the kernels that were compiled (not
+        loaded from the cache)."""
+        import os
+
+        return {
+            "total_s": sum(self.seconds.values()),
+            "seconds": self.seconds,
+            "compiled_kernels": self.compiled,
+            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR") or "(beside the sources, __pycache__)",
+        }
+
+
+def _warm_up_components(campaign: Campaign, warm: WarmUp) -> None:
+    """Every planner, smoother, cost and current field of the campaign, and the reference."""
+    seen: set[str] = set()
+
+    def once(what: str, component: Component, fn: Callable[[], Any]) -> None:
+        key = canonical_json([what.split()[0], component.id, component.params])
+        if key not in seen:
+            seen.add(key)
+            warm.step(what, f"{what.split()[0]} {component.id!r}", fn)
+
+    registry = campaign.registry
+    for pp in campaign.planners:
+        once(f"planner {pp.component.name!r}", pp.component, pp.planner.warm_up)
+        for smoother in pp.smoothers:
+            if smoother != NO_SMOOTHER:
+                once(f"smoother {smoother.name!r}", smoother,
+                     lambda c=smoother: registry.make_smoother(c.id, **c.params).warm_up())
+    if campaign.reference is not None:
+        ref = campaign.reference
+        once(f"reference {ref.component.id!r}", ref.component, ref.planner.warm_up)
+    if campaign.cost != Component("length"):
+        once(f"cost {campaign.cost.name!r}", campaign.cost,
+             lambda: registry.make_cost(campaign.cost.id, **campaign.cost.params).warm_up())
+    for pw in campaign.worlds:
+        for comp, built in ((pw.currents, pw.current_field), (pw.score_currents, pw.score_field)):
+            if comp is not None and built is not None and comp.id != "none":
+                warm.step(f"currents {comp.name!r} on world {pw.component.name!r}",
+                          f"currents {comp.id!r}", built.warm_up)
 
 
 def _method_label_problems(planners: list[PreparedPlanner]) -> list[str]:
@@ -467,8 +574,11 @@ class Runner:
         on_trial: Callable[[dict[str, Any]], None] | None = None,
         manifest_extra: dict[str, Any] | None = None,
         plugin_files: tuple[str, ...] = (),
+        on_phase: OnPhase | None = None,
     ):
         self.c = campaign
+        self.say = on_phase or (lambda text: None)
+        self.before_trials: Callable[[], None] = lambda: None  # the references are known
         self.run_dir = run_dir
         self.on_trial = on_trial or (lambda row: None)
         self.manifest_extra = manifest_extra or {}
@@ -502,6 +612,7 @@ class Runner:
                                self.plugin_files)
         man["trials_total"] = self.c.n_trials()
         man["clock"] = exp.clock
+        man["warm_up"] = self.c.warm_up
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.component.name, pw.world,
@@ -523,6 +634,10 @@ class Runner:
         items = [WorkItem(self.c.reference_trial(pw)) for pw in self.c.worlds]
         todo = [i for i in items if cached.get(i.trial.world.name, {}).get("key") != i.trial.key]
         if todo:
+            names = ", ".join(repr(i.trial.world.name) for i in todo)
+            self.say(f"solving the reference optimum ({self.c.reference.component.id}) on "
+                     f"{'world' if len(todo) == 1 else f'{len(todo)} worlds'} {names}")
+
             def keep(record: TrialRecord) -> None:
                 row = record.row  # a reference item carries one trial
                 cached[row["world"]] = {
@@ -557,6 +672,7 @@ class Runner:
         try:
             with self._guard.installed():
                 optimum = self.references(executor)
+                self.before_trials()
                 executor.run(self.c.work_items(optimum, skip), record, journal.sync_if_due)
         finally:
             journal.close()
@@ -746,6 +862,7 @@ def run_campaign(
     on_start: Callable[[int], None] | None = None,
     plugins: list[dict[str, str]] | None = None,
     plugin_files: tuple[str, ...] = (),
+    on_phase: OnPhase | None = None,
 ) -> RunOutcome:
     if resume is not None:
         if not (resume / storage.JOURNAL).exists():
@@ -756,7 +873,7 @@ def run_campaign(
                 from dataclasses import replace
 
                 exp = replace(exp, suite=str(resume / "suite.toml"))  # the run's own copy
-            campaign = prepare_campaign(exp, registry)
+            campaign = prepare_campaign(exp, registry, on_phase)
             check_execution(exp)
             check_resumable(campaign, resume)
             storage.cleanup_temp_files(resume)
@@ -765,24 +882,24 @@ def run_campaign(
             lock.release()
             raise
     else:
-        campaign = prepare_campaign(exp, registry)
+        campaign = prepare_campaign(exp, registry, on_phase)
         check_execution(exp)
         run_dir, skip = storage.new_run_dir(results_root, exp.name), set()
         lock = storage.RunLock(run_dir).acquire()
     try:
-        return _run_locked(campaign, run_dir, skip, on_trial, on_start, plugins, plugin_files)
+        return _run_locked(campaign, run_dir, skip, on_trial, on_start, plugins, plugin_files, on_phase)
     finally:
         lock.release()
 
 
 def _run_locked(campaign: Campaign, run_dir: Path, skip: set[str], on_trial: Any, on_start: Any,
-                plugins: Any, plugin_files: tuple[str, ...]) -> RunOutcome:
+                plugins: Any, plugin_files: tuple[str, ...], on_phase: OnPhase | None) -> RunOutcome:
     files = tuple(str(Path(f).resolve()) for f in plugin_files)
-    runner = Runner(campaign, run_dir, on_trial, {"plugins": plugins or []}, files)
+    runner = Runner(campaign, run_dir, on_trial, {"plugins": plugins or []}, files, on_phase)
     total = campaign.n_trials()
     todo = total - len(skip & {t.key for t in campaign.trials()}) if skip else total
     if on_start is not None:
-        on_start(todo)
+        runner.before_trials = lambda: on_start(todo)
     done = [0]
 
     def counted(row: dict[str, Any]) -> None:

@@ -282,7 +282,7 @@ def get_lattice_problem(
         int(wz),
         tuple(np.round(problem.start, 9)),
         tuple(np.round(problem.goal, 9)),
-        repr(problem.cost),
+        problem.cost.cache_key,
         window,
         tuple(sorted(problem.vehicle.to_dict().items())) if window == "limits" else (),
     )

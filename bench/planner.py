@@ -44,8 +44,15 @@ class Planner(Parameterized):
         """Import heavy modules in the campaign's parent, so that every forked trial process
         inherits them instead of importing them inside its timed `solve` (e.g. OMPL)."""
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernels `solve` calls, so that no trial pays
+        for it: called once in the campaign's parent before the first trial, outside every
+        budget, and by `plan`. It needs no problem: `bench.warmup.warm_up_by_planning` plans on
+        tiny worlds. Whatever JIT work still falls inside `solve` is measured
+        (`compile_time_s`) and kept out of the budget (docs/architecture.md)."""
+
     def prepare(self, problem: Problem) -> None:
-        """Optional one-off preparation (lattice edges, compilation); results may be cached."""
+        """Optional one-off preparation (lattice edges); results may be cached."""
 
     def solve(self, problem: Problem, ptc: TerminationCondition) -> PlanResult:
         raise NotImplementedError
@@ -54,6 +61,7 @@ class Planner(Parameterized):
         """Convenience: prepare and solve with the problem's budget or a time limit."""
         self.validate_params()
         type(self).preload()
+        self.warm_up()
         problem.checker  # noqa: B018 - the world's collision model, built before the clock starts
         self.prepare(problem)
         ptc = timed(time_limit) if time_limit is not None else problem.termination()

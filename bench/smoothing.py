@@ -37,6 +37,10 @@ class Smoother(Parameterized):
 
     fallback_: str = ""
 
+    def warm_up(self) -> None:
+        """Compile (or load) the kernels `smooth` calls, before the first trial (as
+        `bench.Planner.warm_up`)."""
+
     def smooth(self, path: np.ndarray, problem: Problem) -> np.ndarray:
         raise NotImplementedError
 

@@ -37,6 +37,7 @@ import orjson
 import pandas as pd
 
 from bench.errors import UsageError
+from bench.identity import file_sha256
 from bench.labels import label_stem
 from bench.schema import CORE_COLUMNS, Column, RowSchema, SchemaError
 
@@ -964,17 +965,6 @@ def _git_state() -> tuple[str | None, bool | None]:
     status = git("status", "--porcelain", "--untracked-files=no")
     dirty = None if status is None or status.returncode != 0 else bool(status.stdout.strip())
     return head.stdout.strip(), dirty
-
-
-def file_sha256(path: str | Path) -> str:
-    """The sha256 of a file's bytes, read in blocks (grids and meshes can be large)."""
-    import hashlib
-
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _file_fingerprint(path: str) -> dict[str, Any]:

@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
+from bench import jit
+
 if TYPE_CHECKING:
     from bench.effort import EffortCounter
 
@@ -20,15 +22,17 @@ CLOCKS = ("wall", "cpu")
 
 
 def clock_function(clock: str) -> Callable[[], float]:
-    """`wall`: monotonic wall-clock seconds; `cpu`: CPU seconds of this (trial) process.
+    """`wall`: monotonic wall-clock seconds; `cpu`: CPU seconds of this (trial) process; both
+    without the time numba spent compiling or loading kernels (`bench.jit`), which is not
+    planning.
 
     CPU time makes a time-limited trial do about the same work on a busy machine as on a quiet
     one: the planner is charged only for the time it was actually running.
     """
     if clock == "wall":
-        return time.perf_counter
+        return lambda: time.perf_counter() - jit.CLOCK.wall_s
     if clock == "cpu":
-        return time.process_time
+        return lambda: time.process_time() - jit.CLOCK.cpu_s
     raise ValueError(f"unknown clock {clock!r}; use one of {', '.join(CLOCKS)}")
 
 

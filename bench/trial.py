@@ -17,24 +17,12 @@ import numpy as np
 
 from bench.cost import PathCost, PathLength
 from bench.currents import CurrentField, still_water
+from bench.identity import canonical_json
 from bench.problem import Budget, Problem
 from bench.vehicle import Vehicle
 
 if TYPE_CHECKING:
     from bench.world import World
-
-
-def canonical_json(value: Any) -> str:
-    """The JSON a key is hashed from: sorted keys, no whitespace, numpy values as Python ones."""
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_plain)
-
-
-def _plain(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, (set, frozenset)):
-        return sorted(value)
-    return str(value)
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.alarms import alarm
+from bench.jit import JitSpan
 from bench.reference import gap_to_optimum
 from bench.result import PROGRESS_CHECKS, PROGRESS_COLUMNS, PlanResult
 from bench.schema import RowSchema, SchemaError
@@ -92,6 +93,7 @@ class Prepared:
     uses: set[str]  # shared world caches its preparation used
     error: PlannerFailed | None = None
     checks: int = 0  # collision queries of its own preparation, without shared world caches
+    jit_s: float = 0.0  # numba JIT seconds inside `prepare` (in compile_time_s, as prepare_time_s)
 
 
 @dataclass
@@ -136,8 +138,10 @@ class TrialContext:
 
                 self.fields[key] = still_water()
             else:
+                from bench.currents import build_field
+
                 factory = self._registry().make_currents(component.id, **component.params)
-                self.fields[key] = factory.build(world)
+                self.fields[key] = build_field(factory, world)
         return self.fields[key]
 
     def cost_model(self, component: Component) -> Any:
@@ -188,6 +192,7 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
     world.ledger.uses = set()
     error = ""
     out_of_memory = False
+    jit_span = JitSpan().start()
     c0, t0 = time.process_time(), time.perf_counter()
     try:
         raw: Any = planner.solve(problem, ptc)
@@ -202,6 +207,8 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
         traceback.print_exc()  # into the trial's log
         raw = PlanResult.failure(PlanStatus.ERROR, f"planner raised {_oneline(exc)}")
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    jit_span.stop()  # JIT work inside solve: reported, but not planning (bench.jit)
+    cpu, wall = max(cpu - jit_span.cpu_s, 0.0), max(wall - jit_span.wall_s, 0.0)
     solve_uses = world.ledger.uses
     phase("record")
     result, invalid, progress = sanitize(raw, problem)
@@ -219,7 +226,7 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
         prepare_time_s=prepared.prepare_time_s,
         world_prepare_time_s=world.ledger.charge(prepared.uses | solve_uses),
         prepare_checks=prepared.checks + world.ledger.charge_checks(prepared.uses | solve_uses),
-        compile_time_s=_stat(result, "compile_time_s"),
+        compile_time_s=_compile_time(result, jit_span.wall_s + prepared.jit_s),
         iterations=float(ptc.iterations) if planner.capabilities.counts_iterations else math.nan,
         point_checks=effort["point_checks"],
         segment_checks=effort["segment_checks"],
@@ -267,6 +274,7 @@ def _prepare(ctx: TrialContext, trial: Trial, world: World, template: Planner) -
     problem = ctx.problem(trial, world)
     world.ledger.uses = set()
     before = dict(world.ledger.build_s)
+    jit_span = JitSpan().start()
     t0 = time.perf_counter()
     error = None
     try:
@@ -281,9 +289,11 @@ def _prepare(ctx: TrialContext, trial: Trial, world: World, template: Planner) -
         traceback.print_exc()
         error = PlannerFailed(PlanStatus.ERROR, f"prepare raised {_oneline(exc)}")
     elapsed = time.perf_counter() - t0
+    jit_span.stop()
     built_now = {k: v for k, v in world.ledger.build_s.items() if before.get(k) != v}
-    own = max(elapsed - sum(built_now.values()), 0.0)
-    prepared = Prepared(planner, own, set(world.ledger.uses), error, problem.effort.checks)
+    own = max(elapsed - sum(built_now.values()) - jit_span.wall_s, 0.0)
+    prepared = Prepared(planner, own, set(world.ledger.uses), error, problem.effort.checks,
+                        jit_span.wall_s)
     ctx.prepared[key] = prepared
     return prepared
 
@@ -524,6 +534,15 @@ def _progress_array(progress: Any) -> tuple[np.ndarray | None, str]:
     if len(values) > MAX_WAYPOINTS:
         return None, f"progress has {len(values)} rows; the limit is {MAX_WAYPOINTS}"
     return values, ""
+
+
+def _compile_time(result: PlanResult, measured_s: float) -> float:
+    """JIT seconds of this trial: numba's, as measured (`bench.jit`), or, when there was none,
+    what the planner says it compiled itself (another JIT, e.g. XLA); 0 when nothing was."""
+    if measured_s > 0.0:
+        return measured_s
+    reported = _stat(result, "compile_time_s")
+    return reported if math.isfinite(reported) and reported > 0.0 else 0.0
 
 
 def _stat(result: PlanResult, name: str) -> float:

@@ -135,6 +135,26 @@ class World:
                 raise WorldError(f"world {self.name!r}: an obstacle mesh has no faces")
 
     @property
+    def identity(self) -> str:
+        """The terrain's identity, from its content: seabed grid, bounds, obstacles and
+        geographic frame (not the endpoints, which the problems of one terrain change). Computed
+        once (shared by the problems of a suite terrain, whose copies share the cache)."""
+        if "identity" not in self._cache:
+            import hashlib
+
+            sha = hashlib.sha256()
+            hf = self.heightfield
+            for array in (hf.x, hf.y, hf.z, self.bounds):
+                sha.update(np.ascontiguousarray(array, dtype=float).tobytes())
+            for mesh in self.obstacles:
+                sha.update(np.ascontiguousarray(mesh.vertices, dtype=float).tobytes())
+                sha.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+            if self.geo is not None:
+                sha.update(repr(sorted(self.geo.to_dict().items())).encode())
+            self._cache["identity"] = f"{self.name}:{sha.hexdigest()[:16]}"
+        return self._cache["identity"]
+
+    @property
     def surface_z(self) -> float:
         """World z of the sea surface (the top of the bounds)."""
         return float(self.bounds[1, 2])

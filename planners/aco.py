@@ -41,6 +41,7 @@ from bench.registry import PlannerSpec
 from bench.result import PlanResult, ProgressRecorder
 from bench.status import PlanStatus
 from bench.termination import TerminationCondition
+from bench.warmup import warm_up_by_planning
 
 try:
     from numba import njit
@@ -341,6 +342,10 @@ class _LatticeACO(Planner):
     def _cost_reads(self) -> str:
         """Which edge costs an ant reads at each step (LatticeProblem.count_examined)."""
         return "allowed"
+
+    def warm_up(self) -> None:
+        _warm_up(self._kernels)
+        warm_up_by_planning(self)  # the lattice tables' kernels too
 
     def prepare(self, problem: Problem) -> None:
         self.compile_s_ = _warm_up(self._kernels)

@@ -26,6 +26,7 @@ from bench.registry import PlannerSpec
 from bench.result import PlanResult, ProgressRecorder
 from bench.status import PlanStatus
 from bench.termination import TerminationCondition
+from bench.warmup import warm_up_by_planning
 from planners import _grid_kernels as kernels
 
 NEIGHBOURS = np.array(
@@ -70,6 +71,9 @@ class _GridSearch(Planner):
 
     def __init__(self, heuristic_weight: float = 1.0):
         self.heuristic_weight = heuristic_weight
+
+    def warm_up(self) -> None:
+        warm_up_by_planning(self)
 
     def prepare(self, problem: Problem) -> None:
         problem.lattice.node_free  # noqa: B018 - builds the cached node feasibility (timed apart)

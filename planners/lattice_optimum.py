@@ -40,6 +40,7 @@ from bench.registry import PlannerSpec
 from bench.result import PlanResult, ProgressRecorder
 from bench.status import PlanStatus
 from bench.termination import TerminationCondition
+from bench.warmup import warm_up_by_planning
 
 if TYPE_CHECKING:
     from bench.effort import EffortCounter
@@ -252,6 +253,9 @@ class LatticeOptimum(Planner):
     def _lattice_problem(self, problem: Problem) -> LatticeProblem:
         wy, wz = resolve_window(problem, self.window_y, self.window_z, self.lx, self.window)
         return get_lattice_problem(problem, wy, wz, self.window)
+
+    def warm_up(self) -> None:
+        warm_up_by_planning(self)
 
     def prepare(self, problem: Problem) -> None:
         with contextlib.suppress(EndpointError):  # an unusable start or goal is reported by solve()

@@ -33,6 +33,16 @@ def _shared_data() -> Path:
 SHARED_DATA = _shared_data()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _collision_kernels_in_the_cache() -> None:
+    """Compile the collision kernels into numba's on-disk cache before any test: a `bench`
+    subprocess then loads them in well under the 2 s after which a set-up phase prints a line,
+    so the one-line-error tests see one line even on a fresh clone (empty cache)."""
+    from bench.warmup import warm_up_collision
+
+    warm_up_collision()
+
+
 def shared_file(name: str) -> Path:
     """A real data file from the shared folder; the test is skipped when it is absent."""
     path = SHARED_DATA / name

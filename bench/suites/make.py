@@ -17,16 +17,15 @@ import math
 import re
 from collections import Counter
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from bench.cost import PathCost, PathLength
 from bench.errors import UsageError
+from bench.identity import with_file_contents
 from bench.lattice_problem import resolve_window
 from bench.problem import Problem
 from bench.registry import Registry
-from bench.storage import file_sha256
 from bench.suites.measure import LINE_STEP_M, LX, measure
 from bench.suites.model import (
     NO_CURRENTS,
@@ -100,12 +99,7 @@ def _sampling_key(choice: WorldChoice) -> int:
     """The seed key of a world choice: a parameter naming a file counts by the file's content, so
     one grid file gives the same problems wherever it lives (a suite is made on one machine and
     re-made on another)."""
-    params = {}
-    for key, value in choice.params.items():
-        if isinstance(value, str) and value and Path(value).is_file():
-            value = {"file_sha256": file_sha256(value)}
-        params[key] = value
-    return _stable_key([choice.id, params])
+    return _stable_key([choice.id, with_file_contents(dict(choice.params))])
 
 
 def _terrain_params(factory: object) -> dict:

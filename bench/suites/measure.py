@@ -53,7 +53,7 @@ def free_lattice_table(lp: LatticeProblem, cost: PathCost) -> np.ndarray:
     """
     lat = lp.lattice
     per_lattice = _FREE_TABLES.setdefault(lat, {})
-    key = (lp.wy, lp.wz, repr(cost))
+    key = (lp.wy, lp.wz, cost.cache_key)
     if key not in per_lattice:
         nx, ny, nz = lat.shape
         n_max = nx - 1

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from bench.errors import UsageError
+from bench.identity import with_file_contents
 from bench.trial import Component, canonical_json
 from bench.vehicle import Vehicle
 
@@ -137,7 +138,7 @@ class SuiteProblem:
     def terrain_key(self) -> str:
         """Hash of the world id and parameters alone: problems on one terrain share it, so a
         runner can build that world (and its lattice) once."""
-        return _digest({"id": self.world.id, "params": dict(self.world.params)})
+        return _digest({"id": self.world.id, "params": with_file_contents(dict(self.world.params))})
 
     def world_component(self) -> Component:
         """The world a trial of this problem runs on: the terrain parameters plus this problem's

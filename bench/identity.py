@@ -1,0 +1,94 @@
+"""Identity of configured components, derived, never hand-written.
+
+Every cache key (a current field, a cost model bound to its context, a lattice problem, a suite
+terrain) is made here from what defines the object: its registered id, its resolved parameters,
+and, for parameters that name a file, the file's content. A plugin that declares nothing gets a
+correct key; two objects that differ in anything that matters never share one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+
+def canonical_json(value: Any) -> str:
+    """The JSON a key is hashed from: sorted keys, no whitespace, numpy values as Python ones."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_plain)
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    return str(value)
+
+
+def digest(value: Any, length: int = 16) -> str:
+    return hashlib.sha256(canonical_json(value).encode()).hexdigest()[:length]
+
+
+_FILE_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The sha256 of a file's bytes, read in blocks (grids and meshes can be large); remembered
+    per (path, size, modification time), so a key asked for again costs a `stat`."""
+    stat = os.stat(path)
+    memo = (str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns)
+    if memo not in _FILE_DIGESTS:
+        sha = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                sha.update(block)
+        _FILE_DIGESTS[memo] = sha.hexdigest()
+    return _FILE_DIGESTS[memo]
+
+
+def names_file(value: Any) -> bool:
+    """A parameter value that names an existing file (a grid, a model, a mesh, a suite)."""
+    if not isinstance(value, (str, os.PathLike)) or not str(value) or "\0" in str(value):
+        return False
+    try:
+        return Path(value).is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def with_file_contents(params: Any) -> Any:
+    """`params` with every value that names a file replaced by the file's sha256 (recursively):
+    the same file gives the same identity wherever it lives, a changed file another."""
+    if isinstance(params, dict):
+        return {k: with_file_contents(v) for k, v in params.items()}
+    if isinstance(params, (list, tuple)):
+        return [with_file_contents(v) for v in params]
+    if names_file(params):
+        return {"file_sha256": file_sha256(params)}
+    return params
+
+
+def component_identity(kind_id: str, params: dict[str, Any]) -> str:
+    """Identity of a configured plugin: its id and resolved parameters, files by content."""
+    return f"{kind_id}:{digest(with_file_contents(params))}"
+
+
+def object_identity(obj: Any) -> str:
+    """Identity of a Parameterized object: its registered spec id (else its class) and its
+    parameters (files by content)."""
+    spec = getattr(obj, "spec", None)
+    kind_id = getattr(spec, "id", None) or f"{type(obj).__module__}.{type(obj).__qualname__}"
+    return component_identity(str(kind_id), obj.get_params())
+
+
+_TOKENS = itertools.count(1)
+
+
+def unique_token(obj: Any) -> str:
+    """A key that no other object in this process shares: for objects nothing else identifies
+    (a cache miss at worst, never another object's result)."""
+    return f"{type(obj).__qualname__}#{os.getpid()}-{next(_TOKENS)}"
