@@ -190,7 +190,8 @@ def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
         raise UsageError(f"cannot resume {resume}: config.json is not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise UsageError(f"cannot resume {resume}: config.json does not hold an experiment")
-    data.pop("resolved", None)  # the harness's record of what the experiment resolved to
+    for record in ("resolved", "inputs"):  # the harness's records: what it resolved to, and read
+        data.pop(record, None)
     exp = experiment_from_dict(data)
     overrides = {k: v for k, v in execution.items() if v is not None}
     if execution.get("executor") is not None and execution["executor"] != exp.executor and execution.get("scheduler") is None:

@@ -32,6 +32,7 @@ from bench.currents import build_field
 from bench.errors import ConfigError, UnknownName, UsageError
 from bench.executor import DiskFull, Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
+from bench.identity import file_fingerprint, files_named_in
 from bench.metrics import ALWAYS_RECORDED
 from bench.planner import Planner, PlannerCapabilities
 from bench.problem import Budget
@@ -151,6 +152,21 @@ class Campaign:
             "suite": None if self.suite is None else {"name": self.suite.full_name,
                                                        "problems": [p.hash for p in self.suite.problems]},
         }
+
+    def inputs(self) -> list[dict[str, Any]]:
+        """Every input file of the campaign, fingerprinted (absolute path, size, sha256): files
+        that a component's parameters name, files a world or field says it read
+        (`info["inputs"]`, e.g. an ocean model's grid file) and the suite file."""
+        named: list[Any] = [self.cost.params, self.experiment.suite]
+        for pp in [*self.planners, *([self.reference] if self.reference else [])]:
+            named += [pp.component.params, *(s.params for s in pp.smoothers)]
+        for pw in self.worlds:
+            named += [pw.component.params, pw.currents.params, pw.world.info.get("inputs", [])]
+            for comp, built in ((pw.score_currents, pw.score_field), (None, pw.current_field)):
+                named += [comp.params if comp is not None else {}]
+                named += [getattr(built, "info", {}).get("inputs", []) if built is not None else []]
+        paths = sorted({path for value in named for path in files_named_in(value)})
+        return [file_fingerprint(path) for path in paths]
 
     def context(self, run_dir: Path | None) -> TrialContext:
         worlds = {pw.component.name: pw.world for pw in self.worlds}
@@ -577,6 +593,7 @@ class Runner:
         on_phase: OnPhase | None = None,
     ):
         self.c = campaign
+        self.inputs = campaign.inputs()  # hashed once: the manifest and config.json both hold them
         self.say = on_phase or (lambda text: None)
         self.before_trials: Callable[[], None] = lambda: None  # the references are known
         self.run_dir = run_dir
@@ -605,7 +622,7 @@ class Runner:
 
     def write_setup(self) -> dict[str, Any]:
         exp = self.c.experiment
-        config = {**exp.to_dict(), "resolved": self.c.resolved()}
+        config = {**exp.to_dict(), "resolved": self.c.resolved(), "inputs": _input_digests(self.inputs)}
         storage.write_json_atomic(self.run_dir / "config.json", config)
         storage.write_schema(self.run_dir, self.c.schema)
         man = storage.manifest(exp.seed, self.c.seeds, self.manifest_extra.get("plugins", []),
@@ -613,6 +630,7 @@ class Runner:
         man["trials_total"] = self.c.n_trials()
         man["clock"] = exp.clock
         man["warm_up"] = self.c.warm_up
+        man["inputs"] = self.inputs
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.component.name, pw.world,
@@ -807,12 +825,27 @@ def _difference(saved: Any, now: Any, where: str = "") -> str | None:
     return None
 
 
+def _input_digests(inputs: list[dict[str, Any]]) -> dict[str, str | None]:
+    return {f["path"]: f["sha256"] for f in inputs}
+
+
 def check_resumable(campaign: Campaign, run_dir: Path) -> None:
-    """A results folder holds one experiment: resuming it with other settings, or after a plugin
-    changed its defaults, is refused with the difference named."""
+    """A results folder holds one experiment: resuming it with other settings, with an input
+    file that changed, or after a plugin changed its defaults, is refused with the difference
+    named."""
     config = storage.read_json(run_dir / "config.json")
     if not config:
         return
+    saved_inputs = config.get("inputs")
+    if isinstance(saved_inputs, dict):  # folders written before inputs were recorded have none
+        now_inputs = _input_digests(campaign.inputs())
+        for path in sorted(set(saved_inputs) | set(now_inputs)):
+            then, now = saved_inputs.get(path, "absent"), now_inputs.get(path, "absent")
+            if then != now:
+                state = "is gone" if now in ("absent", None) else "changed"
+                raise ConfigError(
+                    f"cannot resume {run_dir}: input file {path} {state} since the run started "
+                    f"(sha256 {str(then)[:12]} then, {str(now)[:12]} now); start a new run")
     saved = config.get("resolved")
     if saved is None:
         raise ConfigError(f"cannot resume {run_dir}: its config.json predates resolved configurations")

@@ -72,6 +72,24 @@ def with_file_contents(params: Any) -> Any:
     return params
 
 
+def files_named_in(value: Any) -> list[str]:
+    """Absolute paths of the existing files that `value` (parameters, recursively) names."""
+    if isinstance(value, dict):
+        return [f for v in value.values() for f in files_named_in(v)]
+    if isinstance(value, (list, tuple)):
+        return [f for v in value for f in files_named_in(v)]
+    return [str(Path(value).resolve())] if names_file(value) else []
+
+
+def file_fingerprint(path: str | os.PathLike) -> dict[str, Any]:
+    """What the manifest records of an input file: absolute path, size and sha256 (None for the
+    last two when it cannot be read)."""
+    try:
+        return {"path": str(Path(path).resolve()), "size": os.stat(path).st_size, "sha256": file_sha256(path)}
+    except OSError:
+        return {"path": str(Path(path).resolve()), "size": None, "sha256": None}
+
+
 def component_identity(kind_id: str, params: dict[str, Any]) -> str:
     """Identity of a configured plugin: its id and resolved parameters, files by content."""
     return f"{kind_id}:{digest(with_file_contents(params))}"

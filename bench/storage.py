@@ -37,7 +37,7 @@ import orjson
 import pandas as pd
 
 from bench.errors import UsageError
-from bench.identity import file_sha256
+from bench.identity import file_fingerprint
 from bench.labels import label_stem
 from bench.schema import CORE_COLUMNS, Column, RowSchema, SchemaError
 
@@ -934,7 +934,7 @@ def manifest(root_seed: int, trial_seeds: list[int], plugins: list[dict[str, str
     return {
         "packages": versions,
         "plugins": plugins,
-        "plugin_files": [_file_fingerprint(f) for f in plugin_files],
+        "plugin_files": [file_fingerprint(f) for f in plugin_files],
         "git_commit": commit,
         "git_dirty": dirty,
         "host": platform.node(),
@@ -965,14 +965,6 @@ def _git_state() -> tuple[str | None, bool | None]:
     status = git("status", "--porcelain", "--untracked-files=no")
     dirty = None if status is None or status.returncode != 0 else bool(status.stdout.strip())
     return head.stdout.strip(), dirty
-
-
-def _file_fingerprint(path: str) -> dict[str, Any]:
-    try:
-        digest: str | None = file_sha256(path)
-    except OSError:
-        digest = None
-    return {"path": str(path), "sha256": digest}
 
 
 def _cpu_model() -> str:
