@@ -173,6 +173,8 @@ class GriddedField(CurrentField):
         self.max_speed = float(np.linalg.norm(wet, axis=-1).max(initial=0.0))
         self.length_scale_m = min(self.dx, self.dy)
         self.time_scale_s = None if self.steady else float(np.diff(self.times).min())
+        for array in (self.x, self.y, self.times, self.zlev, self.uvw, self.water):
+            array.flags.writeable = False  # one field serves every trial of a process
 
     def warm_up(self) -> None:
         centre = np.array([[self.x[len(self.x) // 2], self.y[len(self.y) // 2], 0.0]])

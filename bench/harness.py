@@ -40,7 +40,7 @@ from bench.reference import REFERENCES_FILE
 from bench.registry import MetricSpec, Registry
 from bench.schema import RowSchema, SchemaError
 from bench.trial import NO_SMOOTHER, Component, Trial, canonical_json
-from bench.worker import TrialContext, TrialRecord, WorkItem
+from bench.worker import RECORDING_CRASHED, TrialContext, TrialRecord, WorkItem
 from bench.world import World
 
 if TYPE_CHECKING:
@@ -856,8 +856,14 @@ def check_resumable(campaign: Campaign, run_dir: Path) -> None:
 
 
 def completed_keys(run_dir: Path) -> set[str]:
-    """Run keys of the valid records in the journal (damaged lines are re-run, with a warning)."""
-    return storage.completed_keys(run_dir)
+    """Run keys of the valid records in the journal (damaged lines are re-run, with a warning),
+    but for rows whose own recording process crashed or hung (a smoother's, a metric's): a
+    resume runs those again."""
+    return storage.completed_keys(run_dir, retry=_run_again)
+
+
+def _run_again(row: dict[str, Any]) -> bool:
+    return row.get("status") in ("crash", "timeout") and str(row.get("error", "")).startswith(RECORDING_CRASHED)
 
 
 @dataclass

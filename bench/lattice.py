@@ -129,6 +129,8 @@ class Lattice:
                 value = build()
             finally:
                 self.checker.effort = outer
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False  # shared by every planner in this process
         self._tables[key] = value
         return value
 

@@ -306,6 +306,9 @@ def get_lattice_problem(
         raise
     if len(per_lattice) >= _CACHE_SIZE:
         per_lattice.pop(next(iter(per_lattice)))
+    for value in vars(built).values():  # shared by every trial in this process: read-only
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
     per_lattice[key] = built
     return built
 

@@ -19,6 +19,7 @@ from bench.termination import (
     never,
     timed,
 )
+from bench.terrain import read_only
 from bench.vehicle import Vehicle
 
 if TYPE_CHECKING:
@@ -85,8 +86,9 @@ class Problem:
     start_time_s: float = 0.0  # departure time, in the current field's time
 
     def __post_init__(self) -> None:
-        self.start = np.asarray(self.start, dtype=float).reshape(3)
-        self.goal = np.asarray(self.goal, dtype=float).reshape(3)
+        # read-only views: a planner writing into its goal would move every later trial's goal
+        self.start = read_only(np.asarray(self.start, dtype=float).reshape(3))
+        self.goal = read_only(np.asarray(self.goal, dtype=float).reshape(3))
 
     def __setattr__(self, name: str, value: object) -> None:
         """The cost model is bound to this problem's vehicle, currents, start time and effort,

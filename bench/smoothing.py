@@ -89,7 +89,9 @@ def apply_smoother(
     t0 = time.perf_counter()
     try:
         out = smoother.smooth(path.copy(), smoothing_problem(problem))
-    except Exception as exc:  # a broken smoother must not lose the trial's path
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a broken smoother (SystemExit too) must not lose the trial's path
         return SmoothingOutcome(path, time.perf_counter() - t0, True, f"smoother raised {type(exc).__name__}: {exc}")
     elapsed = time.perf_counter() - t0
     if smoother.fallback_:

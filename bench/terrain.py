@@ -18,6 +18,15 @@ if TYPE_CHECKING:
     import trimesh
 
 
+def read_only(value: object, dtype: type = float) -> np.ndarray:
+    """A read-only view of `value` as an array (no copy when it already is one): what every
+    shared array a plugin can reach is, so no planner, smoother or metric can change what
+    another trial sees (writing raises, and is that plugin's failure)."""
+    view = np.asarray(value, dtype=dtype).view()
+    view.flags.writeable = False
+    return view
+
+
 @dataclass(frozen=True, eq=False)
 class Heightfield:
     """Seabed elevation `z[j, i]` (metres, z up) at `x[i]`, `y[j]` (metres, strictly increasing)."""
@@ -27,7 +36,7 @@ class Heightfield:
     z: np.ndarray
 
     def __post_init__(self) -> None:
-        x, y, z = (np.asarray(a, dtype=float) for a in (self.x, self.y, self.z))
+        x, y, z = (read_only(a) for a in (self.x, self.y, self.z))
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "z", z)
@@ -48,7 +57,7 @@ class Heightfield:
     def cell_max(self) -> np.ndarray:
         """Highest vertex of each cell, shape (ny-1, nx-1): an upper bound of the surface there."""
         z = self.z
-        return np.maximum.reduce([z[:-1, :-1], z[:-1, 1:], z[1:, :-1], z[1:, 1:]])
+        return read_only(np.maximum.reduce([z[:-1, :-1], z[:-1, 1:], z[1:, :-1], z[1:, 1:]]))
 
     def cell_index(self, px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cell (column, row) containing each point; points outside are clamped to the edge cells."""

@@ -14,10 +14,12 @@ bottleneck of a fast campaign.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,6 +31,7 @@ from bench.result import PROGRESS_CHECKS, PROGRESS_COLUMNS, PlanResult
 from bench.schema import RowSchema, SchemaError
 from bench.status import PlanStatus
 from bench.storage import encode_record
+from bench.terrain import read_only
 from bench.trial import Component, Trial
 
 if TYPE_CHECKING:
@@ -42,6 +45,7 @@ if TYPE_CHECKING:
 MAX_WAYPOINTS = 250_000  # a longer path is an invalid result: it would flood the journal
 RECORD_TIME_LIMIT_S = 120.0  # validation and metrics of one path, in the worker
 NUMERIC_STATS = ("compile_time_s", "iterations", "best_iteration", "simplify_time_s")
+RECORDING_CRASHED = "recording this row"  # how a row whose own process crashed begins: resumes redo it
 
 
 @dataclass(frozen=True)
@@ -241,23 +245,93 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
     rows, lines = [], []
     for each in item.trials:
         phase("record")  # each recorded trial has the record phase's limit of its own
-        with alarm(RECORD_TIME_LIMIT_S):
-            row, notes, path = _measure(ctx, problem, result, planned, each)
-        row.update(_identity(each))
-        row.update(planning)
-        row["optimum_cost"] = item.optimum_cost
-        row["gap_to_optimum"] = gap_to_optimum(row["cost"], item.optimum_cost, row["success"])
-        message = row.pop("_message")
-        row["error"] = "; ".join(m for m in (error or message, *notes) if m)
-        try:
-            row = ctx.schema.coerce(row)
-        except SchemaError as exc:  # a bug of ours or a broken metric declaration: keep the trial
-            row = _failure_row(each, item.optimum_cost, ctx.schema, PlanStatus.ERROR,
-                               f"row does not fit the schema: {exc}")
-            path = None
+
+        def record(trial: Trial = each) -> tuple[dict[str, Any], bytes]:
+            return _record_row(ctx, problem, result, planned, trial, item, planning, error, progress)
+
+        if len(item.trials) == 1:
+            row, line = record()
+        else:  # a smoother or metric that crashes or hangs costs its own row, not its siblings'
+            row, line = _isolated_row(record, each, item, ctx.schema)
         rows.append(row)
-        lines.append(encode_record(row, path, progress))
+        lines.append(line)
     return TrialRecord(rows[0], b"".join(lines), retire_worker=out_of_memory, rows=rows)
+
+
+def _record_row(ctx: TrialContext, problem: Any, result: PlanResult, planned: PlannedPath,
+                trial: Trial, item: WorkItem, planning: dict[str, Any], error: str,
+                progress: np.ndarray | None) -> tuple[dict[str, Any], bytes]:
+    """One trial's typed row and journal line: smoothing, the harness's checks, the metrics."""
+    with alarm(RECORD_TIME_LIMIT_S):
+        row, notes, path = _measure(ctx, problem, result, planned, trial)
+    row.update(_identity(trial))
+    row.update(planning)
+    row["optimum_cost"] = item.optimum_cost
+    row["gap_to_optimum"] = gap_to_optimum(row["cost"], item.optimum_cost, row["success"])
+    message = row.pop("_message")
+    row["error"] = "; ".join(m for m in (error or message, *notes) if m)
+    try:
+        row = ctx.schema.coerce(row)
+    except SchemaError as exc:  # a bug of ours or a broken metric declaration: keep the trial
+        row = _failure_row(trial, item.optimum_cost, ctx.schema, PlanStatus.ERROR,
+                           f"row does not fit the schema: {exc}")
+        path = None
+    return row, encode_record(row, path, progress)
+
+
+def _isolated_row(record: Callable[[], tuple[dict[str, Any], bytes]], trial: Trial, item: WorkItem,
+                  schema: RowSchema) -> tuple[dict[str, Any], bytes]:
+    """`record()` in a forked child: a segfault, `os._exit` or a hang there (a smoother's, a
+    metric's) is this row's crash or timeout; the planner's row and the other smoothers' rows
+    keep their results. A crashed row is run again by a resume."""
+    import os
+    import pickle
+    import select
+
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover (the child)
+        os.close(read_end)
+        try:
+            data = pickle.dumps(("ok", record()))
+        except BaseException as exc:
+            data = pickle.dumps(("raised", _oneline(exc)))
+        with contextlib.suppress(OSError), os.fdopen(write_end, "wb") as out:
+            out.write(data)
+        os._exit(0)
+    os.close(write_end)
+    chunks, deadline = [], time.monotonic() + RECORD_TIME_LIMIT_S + 5.0
+    with os.fdopen(read_end, "rb", buffering=0) as source:
+        while (left := deadline - time.monotonic()) > 0 and select.select([source], [], [], left)[0]:
+            chunk = source.read(1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finished = time.monotonic() < deadline
+    if not finished:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    _, status = os.waitpid(pid, 0)
+    code = os.waitstatus_to_exitcode(status)
+    what = f"{RECORDING_CRASHED} (smoother {trial.smoother.name!r}, metrics)"
+    if not finished:
+        return _failure_line(trial, item, schema, PlanStatus.TIMEOUT,
+                             f"{what} did not finish in {RECORD_TIME_LIMIT_S:g} s")
+    try:
+        kind, value = pickle.loads(b"".join(chunks))
+    except Exception:
+        name = signal.Signals(-code).name if -code in signal.Signals._value2member_map_ else str(-code)
+        death = f"died from signal {name}" if code < 0 else f"exited with code {code}"
+        return _failure_line(trial, item, schema, PlanStatus.CRASH, f"{what}: its process {death}")
+    if kind == "raised":
+        return _failure_line(trial, item, schema, PlanStatus.ERROR, f"{what} failed: {value}")
+    return value
+
+
+def _failure_line(trial: Trial, item: WorkItem, schema: RowSchema, status: PlanStatus,
+                  message: str) -> tuple[dict[str, Any], bytes]:
+    row = _failure_row(trial, item.optimum_cost, schema, status, message)
+    return row, encode_record(row, None, None)
 
 
 def _prepare(ctx: TrialContext, trial: Trial, world: World, template: Planner) -> Prepared:
@@ -384,6 +458,8 @@ def _smoothed(ctx: TrialContext, problem: Any, planned: PlannedPath, trial: Tria
             outcome = apply_smoother(ctx.smoother(trial.smoother), path, problem, ctx.validation_resolution)
         except Exception as exc:  # the smoother guard itself failed (e.g. out of time)
             outcome = SmoothingOutcome(path, 0.0, True, f"smoothing failed: {_oneline(exc)}")
+    if outcome.path is not path:  # the smoother's own array: a read-only copy, as the planner's
+        outcome = replace(outcome, path=read_only(np.array(outcome.path, dtype=float)))
     columns = {
         **outcome.row(),
         "smoother": trial.smoother.name,
@@ -423,10 +499,11 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
         cost = _path_cost(problem, path)
         time_s, energy = _score(problem, path, problem.currents)
     status, message = result.status, result.message
-    if path is not None and not math.isfinite(cost) and status in (PlanStatus.EXACT, PlanStatus.APPROXIMATE):
-        status = PlanStatus.INFEASIBLE
+    flown = math.isfinite(cost) and (math.isfinite(time_s) or trial.currents.id == "none")
+    if path is not None and not flown and status in (PlanStatus.EXACT, PlanStatus.APPROXIMATE):
+        status = PlanStatus.INFEASIBLE  # whatever the cost: a length is no use if it cannot be flown
         message = (f"the path crosses currents stronger than the vehicle: it cannot be flown "
-                   f"(no finite {trial.cost.name} cost)")
+                   f"(no finite {'travel time' if math.isfinite(cost) else trial.cost.name} cost)")
     row.update(report.row())
     if trial.limits == "enforce" and status is PlanStatus.EXACT and free and not report.flyable:
         notes.append(f"not flyable ({report.first_violation}): no success with limits = enforce")
@@ -460,7 +537,9 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
             if unknown:
                 raise SchemaError(f"returned undeclared column {unknown[0]!r}")
             row.update({name: declared[name].coerce(v) for name, v in values.items()})
-        except Exception as exc:  # a broken metric plugin must not lose the trial
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a broken metric plugin (SystemExit too) must not lose the trial
             notes.append(f"metric {mid!r} failed: {_oneline(exc)}")
             row.update({c.name: c.missing for c in spec.columns})
     return row, notes, path
@@ -498,8 +577,8 @@ def sanitize(result: Any, problem: Any) -> tuple[PlanResult, str, np.ndarray | N
         return invalid(why)
     path = result.path
     if path is not None:
-        try:
-            path = np.asarray(path, dtype=float)
+        try:  # a read-only copy: the path checked is the path metrics see and the path stored
+            path = read_only(np.array(path, dtype=float))
         except (TypeError, ValueError):
             return invalid("path is not an array of numbers")
         if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2:

@@ -22,7 +22,7 @@ import numpy as np
 from bench.effort import EffortCounter
 from bench.errors import WorldError
 from bench.params import Parameterized
-from bench.terrain import Heightfield
+from bench.terrain import Heightfield, read_only
 
 if TYPE_CHECKING:
     import trimesh
@@ -91,6 +91,9 @@ class CacheLedger:
 MIN_START_GOAL_DISTANCE = 1.0
 
 
+_SHAPES = {"bounds": (2, 3), "start": (3,), "goal": (3,), "lattice_spacing": (3,)}
+
+
 @dataclass(eq=False)
 class World:
     name: str
@@ -109,11 +112,18 @@ class World:
     ledger: CacheLedger = field(default_factory=CacheLedger, repr=False)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 
+    def __setattr__(self, name: str, value: Any) -> None:
+        """Its arrays are read-only (`bench.terrain.read_only`), also when replaced later (a
+        suite problem's own start and goal): a plugin cannot change what another trial sees."""
+        if name in _SHAPES:
+            value = read_only(np.asarray(value, dtype=float).reshape(_SHAPES[name]))
+        super().__setattr__(name, value)
+
     def __post_init__(self) -> None:
-        self.bounds = np.asarray(self.bounds, dtype=float).reshape(2, 3)
-        self.start = np.asarray(self.start, dtype=float).reshape(3)
-        self.goal = np.asarray(self.goal, dtype=float).reshape(3)
-        self.lattice_spacing = np.asarray(self.lattice_spacing, dtype=float).reshape(3)
+        for mesh in self.obstacles:  # the checker's containment test reads them
+            for array in (getattr(mesh, "vertices", None), getattr(mesh, "faces", None)):
+                if isinstance(array, np.ndarray):
+                    array.flags.writeable = False
         # unset (NaN) endpoints are allowed only with the reason they could not be placed, so
         # `summary` still describes the world; `check_endpoints` then refuses it
         labels = ("bounds", "lattice_spacing") if self.endpoint_problem else (

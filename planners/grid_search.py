@@ -54,6 +54,7 @@ def node_clear_table(lattice: Lattice) -> np.ndarray:
         ceiling = column_ceilings(xs, ys, sx + reach, sy + reach, x, y, cm, fpar)
         clear = zs[None, None, :] - sz - reach > ceiling[:, :, None]
     table = np.ascontiguousarray(clear.reshape(-1))
+    table.flags.writeable = False
     _CLEAR[lattice] = table
     return table
 
