@@ -289,7 +289,8 @@ def print_tables(trials: Any) -> None:
     flyable rate and, in currents or under a time/energy cost, travel time and energy."""
     import pandas as pd
 
-    from bench.report.stats import shows_currents, summarise
+    from bench.report.data import read_config, with_field_texts
+    from bench.report.stats import score_fields, shows_currents, summarise
     from bench.report.tables import limits_note, table2
 
     if trials.empty:
@@ -298,6 +299,8 @@ def print_tables(trials: Any) -> None:
     if "problem" in trials.columns and (trials["problem"].astype(str) != "").any():
         print_suite_tables(trials)
         return
+    run_dir = trials.attrs.get("run_dir")
+    trials = with_field_texts(trials, read_config(Path(run_dir)) if run_dir else {})
     summ = summarise(trials).set_index(["world", "planner"])
     ok = trials[trials["success"]]
     gaps = ok.groupby(["world", "planner"])["gap_to_optimum"].mean()
@@ -318,13 +321,19 @@ def print_tables(trials: Any) -> None:
             table.add_row(planner, *cells, _fmt(row["Average"]), row["Successes"])
         print_whole(out, table)
         ocean = shows_currents(here)
+        scored = score_fields(here)
         cost_name = ", ".join(dict.fromkeys(here["cost_name"].astype(str))) if "cost_name" in here else "length"
         caption = (f"Summary on {world}: lengths in km, median planning time in s, gap to the lattice "
                    f"optimum under cost {cost_name}")
         caption += ", mean travel time in h and energy in kJ (successful trials)" if ocean else ""
+        if scored:
+            caption += (f"; scored h, scored kJ: the same paths flown in {' / '.join(scored)} "
+                        "(--score-currents), mean over the successful trials that still reach the "
+                        "goal there (reached, of all trials)")
         s = Table(title=caption, title_justify="left")
         columns = ["planner", "success", "flyable", "mean", "std", "best", "median", "time", "gap"]
         columns += ["travel h", "kJ"] if ocean else []
+        columns += ["scored h", "scored kJ", "reached"] if scored else []
         for col in columns:
             s.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
         for planner, r in summ.loc[world].iterrows():
@@ -338,6 +347,10 @@ def print_tables(trials: Any) -> None:
             ]
             if ocean:
                 cells += [_fmt(r["mean_travel_time_h"], 3), _fmt(r["mean_energy_kj"], 1)]
+            if scored:
+                reached = r["score_reached"]
+                cells += [_fmt(r["mean_score_travel_time_h"], 3), _fmt(r["mean_score_energy_kj"], 1),
+                          "-" if pd.isna(reached) else f"{int(reached)}/{int(r['trials'])}"]
             s.add_row(*cells)
         print_whole(out, s)
     errors = trials.loc[trials["error"].astype(str) != "", ["planner", "world", "trial", "status", "error"]]
@@ -355,6 +368,7 @@ def print_suite_tables(trials: Any) -> None:
     from pathlib import Path as _Path
 
     from bench.report.crossproblem import rank_test, scores, success_by_stratum
+    from bench.report.tables import too_few
     from bench.suites import load_suite
 
     source = _Path(str(trials.attrs.get("run_dir", "")))
@@ -373,6 +387,8 @@ def print_suite_tables(trials: Any) -> None:
     test = rank_test(scores(trials))
     friedman = (f"Friedman p = {test.pvalue:.3g}" if math.isfinite(test.pvalue)
                 else "Friedman's test needs 3 or more planners")
+    if math.isfinite(test.pvalue) and not test.decidable:
+        friedman += f", {too_few(test.problems_needed or 0, 'problems')}"
     ranks = Table(title=f"Average rank by cost over problems ({friedman}; 1 is best, failures "
                   "rank last), and the mean gap to the lattice optimum", title_justify="left")
     ranks.add_column("planner")

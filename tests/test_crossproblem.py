@@ -4,6 +4,7 @@ the properties that must hold whatever the trials (failures are never dropped)."
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -19,6 +20,8 @@ from bench.report.crossproblem import (
     critical_difference,
     ert,
     hitting_times,
+    min_friedman_p,
+    min_posthoc_p,
     performance_profile,
     performance_ratios,
     profile_at,
@@ -27,6 +30,7 @@ from bench.report.crossproblem import (
     scores,
     success_by_stratum,
 )
+from bench.report.crossview import friedman_text, pairs_display, posthoc_text
 from bench.report.synthetic import suite_trials
 
 
@@ -111,6 +115,91 @@ def test_failures_rank_last_and_tied():
     test = rank_test(scores(_trials(rows)))
     assert test.ranks.loc["a"].tolist() == [1.0, 2.5, 2.5]
     assert test.ranks.loc["b"].tolist() == [3.0, 1.0, 2.0]
+
+
+# -- what the problems can decide -----------------------------------------------------------------------
+def _weak_orders(k: int) -> list[tuple[float, ...]]:
+    """Every ranking of k planners on one problem, ties (shared failures) included."""
+    return sorted({tuple(stats.rankdata(v)) for v in itertools.product(range(k), repeat=k)})
+
+
+@pytest.mark.parametrize(("n", "k"), [(2, 3), (3, 3)])
+def test_min_friedman_p_is_the_smallest_of_any_outcome(n, k):
+    """Every table of rankings (ties included) through scipy's Friedman test: none goes below
+    `min_friedman_p`, which the concordant table reaches: chi2 = n (k - 1)."""
+    smallest = 1.0
+    for table in itertools.product(_weak_orders(k), repeat=n):
+        v = np.array(table)
+        if (v == v[:, :1]).all():
+            continue  # every problem a full tie: scipy refuses, rank_test reports p = 1
+        smallest = min(smallest, stats.friedmanchisquare(*v.T).pvalue)
+    assert smallest == pytest.approx(min_friedman_p(n, k), rel=1e-9)
+    assert min_friedman_p(n, k) == pytest.approx(stats.chi2.sf(n * (k - 1), k - 1))
+
+
+def _siegel_holm(ranks: np.ndarray) -> float:
+    """The smallest Holm-adjusted p of Friedman z-tests (Garcia and Herrera 2008), by hand."""
+    n, k = ranks.shape
+    mean = ranks.mean(axis=0)
+    z = np.abs(mean[:, None] - mean[None, :])[np.triu_indices(k, 1)] / math.sqrt(k * (k + 1) / (6 * n))
+    p = np.sort(2 * stats.norm.sf(z))
+    return float(min(1.0, len(p) * p[0]))
+
+
+@pytest.mark.parametrize("posthoc", ["nemenyi", "holm"])
+def test_min_posthoc_p_is_the_smallest_of_any_outcome(posthoc):
+    """Every table of rankings of 3 planners on 2 problems: scikit-posthocs' Nemenyi, and the
+    Holm z-tests by hand (scikit-posthocs' own are checked against those above), never go below
+    `min_posthoc_p`."""
+    n, k = 2, 3
+    smallest = 1.0
+    for table in itertools.product(_weak_orders(k), repeat=n):
+        v = np.array(table)
+        if posthoc == "holm":
+            smallest = min(smallest, _siegel_holm(v))
+            continue
+        p = sp.posthoc_nemenyi_friedman(pd.DataFrame(v)).to_numpy(float)
+        smallest = min(smallest, p[~np.eye(k, dtype=bool)].min())
+    assert smallest == pytest.approx(min_posthoc_p(n, k, posthoc), rel=1e-9)
+
+
+def test_two_problems_are_too_few_to_decide_and_the_report_says_so():
+    """3 planners ranked alike on 2 problems: Friedman p = e^-2 = 0.135 at best, 3 problems
+    needed (e^-3 = 0.0498); the post-hoc cannot part any pair either. Tables, text, CLI."""
+    rows = [(p, planner, 1, cost, 1.0, 10, 100.0) for p in ("a", "b")
+            for planner, cost in (("x", 100.0), ("y", 110.0), ("z", 120.0))]
+    trials = _trials(rows)
+    test = rank_test(scores(trials))
+    assert test.pvalue == pytest.approx(math.exp(-2)) == pytest.approx(test.pvalue_min)
+    assert not test.decidable and test.problems_needed == 3
+    needed = next(n for n in range(2, 30) if min_posthoc_p(n, 3) < 0.05)
+    assert not test.posthoc_decidable and test.posthoc_problems_needed == needed
+    verdicts = set(pairs_display(test)["Verdict"])
+    assert verdicts == {f"too few problems to decide (need at least {needed})"}
+    assert "too few problems to decide (need at least 3)" in friedman_text(test)
+    assert f"too few problems to decide (need at least {needed})" in posthoc_text(test)
+    from rich.console import Console
+
+    from bench import cli
+
+    console = Console(width=200, record=True)
+    original, cli.out = cli.out, console
+    try:
+        cli.print_suite_tables(trials.assign(world="w", error=""))
+    finally:
+        cli.out = original
+    assert "too few problems to decide (need at least 3)" in " ".join(console.export_text().split())
+
+
+def test_enough_problems_with_a_real_difference_are_significant(synthetic):
+    """15 problems of the synthetic suite: Friedman and the post-hoc can decide, and do."""
+    trials, _ = synthetic
+    test = rank_test(scores(trials))
+    assert test.decidable and test.posthoc_decidable and test.pvalue < 0.05
+    shown = pairs_display(test)
+    assert "A ranks better" in set(shown["Verdict"])
+    assert not any(v.startswith("too few") for v in shown["Verdict"])
+    assert "too few" not in friedman_text(test) + posthoc_text(test)
 
 
 # -- performance profiles, by hand ---------------------------------------------------------------------

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import html.parser
+import itertools
+import math
 import re
 import shutil
 import subprocess
@@ -20,7 +22,7 @@ from bench.report import build_report, load_results
 from bench.report import stats as rs
 from bench.report.curves import bands, representative_paths
 from bench.report.synthetic import write_results
-from bench.report.tables import table2, to_latex
+from bench.report.tables import pairwise_display, table2, to_latex
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
@@ -114,6 +116,139 @@ def test_bootstrap_is_seeded_and_close_to_scipy() -> None:
     ref = sps.bootstrap((x,), np.mean, method="percentile", random_state=1).confidence_interval
     assert ci[0] < x.mean() < ci[1]
     assert ci == pytest.approx((ref.low, ref.high), abs=0.25)
+
+
+# ---------------------------------------------------------------- what the trials can decide
+
+
+def _signed_rank_brute(d: np.ndarray) -> float:
+    """Two-sided signed-rank p over all 2^n sign patterns of the ranks of |d| (average ranks)."""
+    ranks = sps.rankdata(np.abs(d))
+    observed = ranks[d > 0].sum()
+    signs = np.array(list(itertools.product([0, 1], repeat=d.size)), dtype=bool)
+    sums = (signs * ranks).sum(axis=1)
+    tail = min((sums <= observed + 1e-9).mean(), (sums >= observed - 1e-9).mean())
+    return min(1.0, 2 * tail)
+
+
+def _rank_sum_brute(a: np.ndarray, b: np.ndarray) -> float:
+    """Two-sided rank-sum p over every split of the pooled values (average ranks)."""
+    ranks = sps.rankdata(np.concatenate([a, b]))
+    observed = ranks[: a.size].sum()
+    sums = np.array([ranks[list(c)].sum() for c in itertools.combinations(range(ranks.size), a.size)])
+    tail = min((sums <= observed + 1e-9).mean(), (sums >= observed - 1e-9).mean())
+    return min(1.0, 2 * tail)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(1, 4), st.booleans()), min_size=1, max_size=10))
+def test_signed_rank_is_the_exact_distribution_given_the_ties(rows: list[tuple[int, bool]]) -> None:
+    """Tied magnitudes (a deterministic planner's constant difference) get the exact conditional
+    distribution, checked by enumerating every sign pattern; without ties it is scipy's exact."""
+    d = np.array([m if up else -m for m, up in rows], dtype=float)
+    assert rs.signed_rank_p(d) == pytest.approx(_signed_rank_brute(d), abs=1e-12)
+    distinct = np.arange(1.0, d.size + 1) * np.sign(d)
+    assert rs.signed_rank_p(distinct) == pytest.approx(sps.wilcoxon(distinct, method="exact").pvalue, abs=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(0, 3), min_size=1, max_size=6), st.lists(st.integers(0, 3), min_size=1, max_size=6))
+def test_rank_sum_is_the_exact_distribution_given_the_ties(a: list[int], b: list[int]) -> None:
+    fa, fb = np.array(a, dtype=float), np.array(b, dtype=float)
+    assert rs.rank_sum_p(fa, fb) == pytest.approx(_rank_sum_brute(fa, fb), abs=1e-12)
+    pooled = np.random.default_rng(len(a) * 7 + len(b)).permutation(len(a) + len(b)).astype(float)
+    x, y = pooled[: len(a)], pooled[len(a):]
+    assert rs.rank_sum_p(x, y) == pytest.approx(sps.mannwhitneyu(x, y, method="exact").pvalue, abs=1e-12)
+
+
+def test_large_samples_use_the_normal_approximation() -> None:
+    d = np.random.default_rng(0).normal(0.3, 1.0, 80)
+    assert rs.signed_rank_p(d) == pytest.approx(sps.wilcoxon(d, method="asymptotic").pvalue)
+    a, b = np.random.default_rng(1).normal(0, 1, (2, 40))
+    assert rs.rank_sum_p(a, b) == pytest.approx(sps.mannwhitneyu(a, b, method="asymptotic").pvalue)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_min_paired_p_is_the_smallest_p_of_any_outcome(n: int) -> None:
+    """Every sign pattern over every pattern of tied magnitudes (1 or 2): the smallest p that
+    `paired_test` gives is `min_paired_p`, 2 / 2^n."""
+    smallest = min(rs.paired_test(np.array(signs) * np.array(sizes), np.zeros(n))
+                   for sizes in itertools.product([1.0, 2.0], repeat=n)
+                   for signs in itertools.product([-1.0, 1.0], repeat=n))
+    assert smallest == pytest.approx(rs.min_paired_p(n), abs=1e-15) == pytest.approx(2 / 2**n)
+
+
+def test_min_unpaired_p_is_the_smallest_p_of_any_outcome() -> None:
+    for n_a, n_b in ((2, 2), (3, 3), (2, 4), (4, 3)):
+        pooled = [float(v) for v in range(n_a + n_b)]
+        smallest = min(rs.unpaired_test(np.array([pooled[i] for i in chosen]),
+                                        np.array([pooled[i] for i in range(n_a + n_b) if i not in chosen]))
+                       for chosen in itertools.combinations(range(n_a + n_b), n_a))
+        assert smallest == pytest.approx(rs.min_unpaired_p(n_a, n_b)) == pytest.approx(2 / math.comb(n_a + n_b, n_a))
+
+
+def _ordered_trials(n: int, planners: int, shift: float = 1.0, noise: float = 0.0,
+                    seed: int = 0) -> pd.DataFrame:
+    """n paired trials (shared seeds) of planners p0 < p1 < ... by `shift` km, plus noise."""
+    rng = np.random.default_rng(seed)
+    rows = [{"world": "w", "planner": f"p{k}", "seed": s, "success": True,
+             "length_km": 30.0 + shift * k + noise * rng.normal() + 1e-3 * s}
+            for k in range(planners) for s in range(n)]
+    return pd.DataFrame(rows)
+
+
+def _exact_smallest_p(n: int) -> float:
+    """The smallest two-sided p of the exact signed-rank distribution, by enumeration: the
+    extreme rank sum over all 2^n sign patterns, independent of `bench.report.stats`."""
+    sums = np.array([sum(r for r, s in zip(range(1, n + 1), signs, strict=True) if s)
+                     for signs in itertools.product([0, 1], repeat=n)])
+    return 2 * float((sums >= sums.max()).mean())
+
+
+def test_six_paired_trials_of_three_planners_are_too_few_to_decide() -> None:
+    """The issue's case: the most extreme outcome of 6 paired trials (p0 < p1 < p2 in every one)
+    gives Holm p = 3 x 2/64 = 0.094 for the best pair; no outcome can reach 0.05, so the report
+    says so, with N found by enumerating the exact distribution."""
+    needed = next(n for n in range(1, 20) if 3 * _exact_smallest_p(n) < 0.05)
+    assert needed == 7
+    pairs = rs.compare(_ordered_trials(6, 3))
+    assert pairs["p_value"].tolist() == pytest.approx([2 / 64] * 3)
+    assert pairs["p_holm"].min() == pytest.approx(0.09375) == pytest.approx(pairs["p_holm_min"].min())
+    assert (~pairs["decidable"]).all() and (pairs["trials_needed"] == needed).all()
+    shown = pairwise_display(pairs)
+    assert set(shown["Shorter"]) == {f"too few trials to decide (need at least {needed})"}
+    assert set(shown["Smallest possible p (Holm)"]) == {"0.094"}
+    # with N paired trials the same outcome is significant, and the better planner is named
+    decided = pairwise_display(rs.compare(_ordered_trials(needed, 3)))
+    assert list(decided["Shorter"]) == ["p0", "p0", "p1"]
+    assert (pairs["test"] == "wilcoxon").all()
+
+
+def test_enough_trials_with_a_real_difference_are_significant() -> None:
+    """12 noisy paired trials where p1 is 1 km longer on average: decidable and significant;
+    p0 against p2, the same planner twice in distribution, is not (and says so plainly)."""
+    trials = _ordered_trials(12, 2, shift=1.0, noise=0.3, seed=4)
+    p0 = trials[trials["planner"] == "p0"]
+    twin = p0.assign(planner="p2", length_km=p0["length_km"] + np.random.default_rng(5).normal(0, 0.3, len(p0)))
+    pairs = rs.compare(pd.concat([trials, twin], ignore_index=True)).set_index(["planner_a", "planner_b"])
+    assert pairs["decidable"].all() and pairs["p_holm_min"].tolist() == pytest.approx([3 * 2 / 2**12] * 3)
+    assert pairs.loc[("p0", "p1"), "p_holm"] < 0.05
+    verdicts = pairwise_display(pairs.reset_index()).reset_index().set_index(["A", "B"])["Shorter"]
+    assert verdicts[("p0", "p1")] == "p0"
+    assert verdicts[("p0", "p2")] == "no significant difference"
+
+
+def test_unpaired_and_equal_pairs_say_what_they_can_decide() -> None:
+    """Different seeds (Mann-Whitney, 3 trials each): 2 / C(6, 3) = 0.1 cannot reach 0.05, N = 4
+    per planner (2 / C(8, 4) = 0.029); two planners equal in every paired trial differ in nothing."""
+    a = pd.DataFrame({"world": "w", "planner": "a", "seed": [1, 2, 3], "success": True, "length_km": [1.0, 2, 3]})
+    b = pd.DataFrame({"world": "w", "planner": "b", "seed": [4, 5, 6], "success": True, "length_km": [4.0, 5, 6]})
+    row = rs.compare(pd.concat([a, b])).iloc[0]
+    assert row["test"] == "mann-whitney" and row["p_value"] == pytest.approx(0.1)
+    assert not row["decidable"] and row["trials_needed"] == 4
+    assert pairwise_display(rs.compare(pd.concat([a, b])))["Shorter"].iloc[0] == "too few trials to decide (need at least 4)"
+    same = pd.concat([a, a.assign(planner="c")])
+    assert pairwise_display(rs.compare(same))["Shorter"].iloc[0] == "no difference (equal in every trial)"
 
 
 # ---------------------------------------------------------------- tables and comparisons

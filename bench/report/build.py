@@ -15,7 +15,7 @@ import plotly.offline
 from bench.labels import FileNames, label_stem, md_text
 from bench.report import figures, interactive, tables
 from bench.report.data import Results, load_results
-from bench.report.stats import compare, shows_currents, summarise
+from bench.report.stats import compare, shows_currents, shows_scores, summarise
 
 METHODS = (
     "A trial succeeds when its status is `exact` and the harness's independent FCL check found the "
@@ -24,9 +24,15 @@ METHODS = (
     "the mean length carries a 95% percentile bootstrap interval (5000 resamples, fixed seed). "
     "Pairwise tests compare path lengths of two planners on one world: Wilcoxon signed-rank, "
     "paired on the trial seed, when both planners ran the same seeds, otherwise Mann-Whitney U; "
-    "both two-sided. A failed trial counts as a length worse than any success (tied with other "
+    "both two-sided, from the exact distribution of the rank statistic given the ties (up to 50 "
+    "paired differences, 60 trials in all; the normal approximation above). A failed trial counts "
+    "as a length worse than any success (tied with other "
     "failures), so failures weigh against a planner instead of being dropped. p-values are "
-    "Holm-corrected over the pairs of each world. A12 (Vargha-Delaney) is the probability that "
+    "Holm-corrected over the pairs of each world. Few trials bound how small a p can be: with n "
+    "paired trials that differ the signed-rank p is at least 2 / 2^n, and Holm multiplies the "
+    "smallest p of a world by its number of pairs m (6 trials, 3 planners: 3 x 2/64 = 0.094). "
+    "Where no outcome could reach 0.05 the table says 'too few trials to decide (need at least "
+    "N)', N the smallest n with m x 2 / 2^n < 0.05, not 'no significant difference'. A12 (Vargha-Delaney) is the probability that "
     "A's path is shorter than B's (ties count half): 0.5 is no effect, and 0.56 / 0.64 / 0.71 mark "
     "small / medium / large effects; Cliff's delta = 2 A12 - 1. The gap to the lattice optimum is "
     "the mean over successful trials of each trial's `gap_to_optimum` = cost / optimum - 1, where "
@@ -39,7 +45,10 @@ METHODS = (
     "paths that pass it, in either mode. A planner label `planner+smoother` is that planner's path after the smoother; "
     "its trials share the planner's planning runs (the same seeds and raw paths). "
     "Progress curves count every trial of a planner, an unsolved one as +inf, so the median "
-    "appears once half of the trials have a solution."
+    "appears once half of the trials have a solution. With a second current field "
+    "(--score-currents), each path is also flown there from the same start time at the same "
+    "speed policy: 'in score field' columns give how many successful trials still reach the goal "
+    "there and their mean travel time and energy, next to the planned ones."
 )
 
 
@@ -110,14 +119,16 @@ def _world_section(page: _Page, results: Results, world: str, out: Path,
                f"{tables.limits_note(here)}")
     tables.write_table(numeric, shown, out / "tables" / f"table2_{name}", caption)
     page.table(shown, f"table2-{name}", caption)
-    page.table(tables.summary_display(summary[summary["world"] == world], shows_currents(here)),
-               f"summary-{name}", f"Summary on {world} (Flyable: trials whose path reaches the goal, is "
+    caption = (f"Summary on {world} (Flyable: trials whose path reaches the goal, is "
                "collision-free and passes the flyability check, of all trials; travel time and "
-               "energy of successful trials)")
+               f"energy of successful trials, planned in {_currents_of(here)}")
+    caption += f"; {tables.SCORE_NOTE})" if shows_scores(here) else ")"
+    page.table(tables.summary_display(summary[summary["world"] == world], shows_currents(here)),
+               f"summary-{name}", caption)
     world_pairs = pairs[pairs["world"] == world] if not pairs.empty else pairs
     if not world_pairs.empty:
         page.table(tables.pairwise_display(world_pairs), f"pairwise-{name}",
-                   f"Pairwise comparison of path length on {world} (Holm-corrected)")
+                   f"Pairwise comparison of path length on {world} (Holm-corrected; {PAIRS_NOTE})")
     if not figures_too:
         return
     pngs = figures.write_figures(results, world, out / "figures", name)
@@ -131,6 +142,29 @@ def _world_section(page: _Page, results: Results, world: str, out: Path,
         if key == "seabed" and "plan" in pngs:  # the plan view next to the 3D view
             page.html.append(_inline_png(pngs["plan"], f"plan view of {world}"))
             page.md.append(f"![plan view of {md_text(world)}]({pngs['plan'].relative_to(out).as_posix()})\n")
+
+
+PAIRS_NOTE = ("smallest possible p: the lowest Holm p any outcome of these trials could give; "
+              "where it is not below 0.05 the verdict is 'too few trials to decide (need at least "
+              "N)', N counting paired trials in which the two costs differ, or trials per planner "
+              "for Mann-Whitney")
+
+
+def _currents_of(trials: pd.DataFrame) -> str:
+    """The current fields the trials planned in, with their parameters where known."""
+    column = "current_field" if "current_field" in trials.columns else "currents"
+    if column not in trials.columns:
+        return "still water"
+    names = [c for c in dict.fromkeys(trials[column].fillna("").astype(str)) if c]
+    return ", ".join("still water" if c == "none" else c for c in names) or "still water"
+
+
+def _mixed_score_notes(summary: pd.DataFrame) -> list[str]:
+    if "score_fields" not in summary.columns:
+        return []
+    mixed = summary[summary["score_fields"].fillna(0) > 1]
+    return [f"{row.planner} on {row.world} was scored in several fields ({row.score_field}): "
+            "its scores are not pooled; report those runs separately" for row in mixed.itertuples()]
 
 
 def _inline_png(path: Path, alt: str) -> str:
@@ -205,7 +239,7 @@ def build_report(results_dirs: list[Path], out_dir: Path | None = None) -> Path:
     page.para(f"{len(results.trials)} trials of {results.trials['planner'].nunique()} planners on "
               f"{len(results.world_labels)} world(s), from {len(results.sources)} results "
               "folder(s). Lengths in km, times in seconds.")
-    for note in results.notes:
+    for note in [*results.notes, *_mixed_score_notes(summary)]:
         page.note(f"Note: {note}.")
     page.heading(2, "Method", "method")
     page.para(METHODS)
@@ -222,7 +256,7 @@ def build_report(results_dirs: list[Path], out_dir: Path | None = None) -> Path:
     if not pairs.empty:
         tables.write_table(pairs.set_index(["world", "planner_a", "planner_b"]),
                            tables.pairwise_display(pairs), out / "tables" / "pairwise",
-                           "Pairwise comparisons of path length (Holm-corrected)")
+                           f"Pairwise comparisons of path length (Holm-corrected; {PAIRS_NOTE})")
     page.heading(2, "Provenance", "provenance")
     page.table(_provenance(results), "provenance", "Results folders")
     _write_text(out / "report.md", "\n".join(page.md))

@@ -11,6 +11,7 @@ a target, and its budget counts in the ERT.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ import pandas as pd
 from scipy import stats
 
 from bench.errors import UsageError
-from bench.report.stats import wilson_interval
+from bench.report.stats import trials_needed, wilson_interval
 
 TARGETS = (0.1, 0.05, 0.01, 0.001)  # gaps to the optimum: 10 %, 5 %, 1 %, 0.1 %
 REQUIRED = ("problem", "planner", "trial", "success", "cost", "gap_to_optimum",
@@ -274,9 +275,25 @@ class RankTest:
     alpha: float
     n_problems: int
     notes: list[str] = field(default_factory=list)
+    # what n problems can decide at all (`min_friedman_p`, `min_posthoc_p`): the smallest p of
+    # each test, and the number of problems at which it first falls below alpha
+    pvalue_min: float = math.nan  # Friedman (NaN with two planners: no Friedman test)
+    problems_needed: int | None = None
+    posthoc_min: float = math.nan  # any pair of the post-hoc test
+    posthoc_problems_needed: int = 0
+
+    @property
+    def decidable(self) -> bool:
+        """Whether Friedman's test could reject at alpha with these problems."""
+        return bool(self.pvalue_min < self.alpha)
+
+    @property
+    def posthoc_decidable(self) -> bool:
+        return bool(self.posthoc_min < self.alpha)
 
     def pairs(self) -> pd.DataFrame:
-        """Every pair once: ranks, rank difference, p-value, significant at alpha."""
+        """Every pair once: ranks, rank difference, p-value, significant at alpha, the smallest
+        p any outcome could give the pair and whether that is below alpha."""
         names = list(self.mean_ranks.index)
         rows = []
         for i, a in enumerate(names):
@@ -285,7 +302,9 @@ class RankTest:
                 rows.append({"planner_a": a, "planner_b": b, "rank_a": float(self.mean_ranks[a]),
                              "rank_b": float(self.mean_ranks[b]),
                              "rank_difference": float(self.mean_ranks[b] - self.mean_ranks[a]),
-                             "p_value": p, "significant": bool(p < self.alpha)})
+                             "p_value": p, "significant": bool(p < self.alpha),
+                             "p_min": self.posthoc_min, "decidable": self.posthoc_decidable,
+                             "problems_needed": self.posthoc_problems_needed})
         return pd.DataFrame(rows)
 
 
@@ -296,13 +315,40 @@ def critical_difference(k: int, n: int, alpha: float = 0.05) -> float:
     return float(q * math.sqrt(k * (k + 1) / (6.0 * n)))
 
 
+def _concordant(n: int, k: int) -> np.ndarray:
+    """n problems that all rank k planners alike: the most extreme outcome of any rank test."""
+    return np.tile(np.arange(k, dtype=float), (n, 1))
+
+
+def _posthoc(frame: pd.DataFrame, posthoc: str) -> pd.DataFrame:
+    import scikit_posthocs as sp
+
+    if posthoc == "nemenyi":
+        return sp.posthoc_nemenyi_friedman(frame)
+    return sp.posthoc_siegel_friedman(frame, p_adjust="holm")
+
+
+@functools.lru_cache(maxsize=512)
+def min_friedman_p(n: int, k: int) -> float:
+    """The smallest p `scipy.stats.friedmanchisquare` gives over n problems and k >= 3 planners:
+    every problem ranking them alike (chi2 = n (k - 1); ties only lower it)."""
+    return float(stats.friedmanchisquare(*_concordant(n, k).T).pvalue)
+
+
+@functools.lru_cache(maxsize=512)  # each is a scikit-posthocs call on a made-up table
+def min_posthoc_p(n: int, k: int, posthoc: str = "nemenyi") -> float:
+    """The smallest p the post-hoc test gives any pair over n problems: a planner always first
+    against one always last (the largest rank difference, k - 1); Holm's p is adjusted over all
+    pairs, as `rank_test` reports it."""
+    values = _posthoc(pd.DataFrame(_concordant(n, k)), posthoc).to_numpy(float)
+    return float(values[~np.eye(k, dtype=bool)].min())
+
+
 def rank_test(table: pd.DataFrame, posthoc: str = "nemenyi", alpha: float = 0.05) -> RankTest:
     """Friedman's test over problems (blocks) and planners (groups) on a `scores` table, with the
     Nemenyi all-pairs test (`scikit_posthocs.posthoc_nemenyi_friedman`) or Holm-corrected
     Friedman z-tests (`posthoc_siegel_friedman(p_adjust="holm")`, Demsar 2006 / Garcia and
     Herrera 2008). Failures are +inf in `table`: tied for last."""
-    import scikit_posthocs as sp
-
     if posthoc not in POSTHOCS:
         raise UsageError(f"unknown post-hoc {posthoc!r}; use one of {', '.join(POSTHOCS)}")
     n, k = table.shape
@@ -325,10 +371,12 @@ def rank_test(table: pd.DataFrame, posthoc: str = "nemenyi", alpha: float = 0.05
         chi2 = p = f = f_p = math.nan
         notes.append("Friedman's test needs three planners; with two, read the pairwise test")
     frame = pd.DataFrame(values, index=table.index, columns=table.columns)
-    if posthoc == "nemenyi":
-        pvalues = sp.posthoc_nemenyi_friedman(frame)
-    else:
-        pvalues = sp.posthoc_siegel_friedman(frame, p_adjust="holm")
-    pvalues = pvalues.loc[mean_ranks.index, mean_ranks.index].astype(float)
-    return RankTest(ranks, mean_ranks, chi2, p, float(f), f_p, posthoc, pvalues,
+    pvalues = _posthoc(frame, posthoc).loc[mean_ranks.index, mean_ranks.index].astype(float)
+    test = RankTest(ranks, mean_ranks, chi2, p, float(f), f_p, posthoc, pvalues,
                     critical_difference(k, n, alpha), alpha, n, notes)
+    if k >= 3:
+        test.pvalue_min = min_friedman_p(n, k)
+        test.problems_needed = trials_needed(lambda m: min_friedman_p(m, k), 1, alpha)
+    test.posthoc_min = min_posthoc_p(n, k, posthoc)
+    test.posthoc_problems_needed = trials_needed(lambda m: min_posthoc_p(m, k, posthoc), 1, alpha)
+    return test

@@ -132,8 +132,10 @@ def cd_figure(test: RankTest) -> plt.Figure:
                                    label_fmt_left="{label} ({rank:.2f})",
                                    label_fmt_right="({rank:.2f}) {label}")
     title = "Nemenyi" if test.posthoc == "nemenyi" else "Holm"
-    ax.set_title(f"Average rank over {test.n_problems} problems ({title}, alpha {test.alpha:g})",
-                 fontsize=9)
+    title = f"Average rank over {test.n_problems} problems ({title}, alpha {test.alpha:g})"
+    if not test.posthoc_decidable:  # every pair is joined, and no outcome could part them
+        title += f"\n{tables.too_few(test.posthoc_problems_needed, 'problems')}"
+    ax.set_title(title, fontsize=9)
     return fig
 
 
@@ -199,8 +201,35 @@ def pairs_display(test: RankTest) -> pd.DataFrame:
         "Rank A": [tables._num(v) for v in pairs["rank_a"]],
         "Rank B": [tables._num(v) for v in pairs["rank_b"]],
         "p": [tables._pvalue(p) for p in pairs["p_value"]],
-        "Verdict": np.where(pairs["significant"], "A ranks better", "no significant difference"),
+        "Smallest possible p": [tables._pvalue(p) for p in pairs["p_min"]],
+        "Verdict": np.where(pairs["significant"], "A ranks better",
+                            np.where(pairs["decidable"], "no significant difference",
+                                     [tables.too_few(n, "problems") for n in pairs["problems_needed"]])),
     }).set_index(["A", "B"])
+
+
+def friedman_text(test: RankTest) -> str:
+    """Friedman's and Iman-Davenport's result, or why there is none; with the smallest p the
+    problems allow when that cannot reach alpha."""
+    if not np.isfinite(test.statistic):
+        return "; ".join(test.notes)
+    text = (f"Friedman chi2 = {test.statistic:.2f}, p = {tables._pvalue(test.pvalue)}; "
+            f"Iman-Davenport F = {test.iman_davenport:.2f}, p = {tables._pvalue(test.iman_davenport_pvalue)}")
+    if not test.decidable:
+        text += (f"; Friedman: {tables.too_few(test.problems_needed or 0, 'problems')}, its smallest "
+                 f"possible p with {test.n_problems} problems and {len(test.mean_ranks)} planners is "
+                 f"{tables._pvalue(test.pvalue_min)}")
+    return text
+
+
+def posthoc_text(test: RankTest) -> str:
+    name = "Nemenyi" if test.posthoc == "nemenyi" else "Holm-corrected Friedman z-tests"
+    text = f"Post-hoc: {name}"
+    if not test.posthoc_decidable:
+        text += (f", {tables.too_few(test.posthoc_problems_needed, 'problems')}: with "
+                 f"{test.n_problems} no pair can reach p < {test.alpha:g} (the smallest possible "
+                 f"p is {tables._pvalue(test.posthoc_min)})")
+    return text
 
 
 def ert_summary(view: CrossProblemView, resource: str) -> pd.DataFrame:
@@ -290,11 +319,8 @@ def view_fragments(view: CrossProblemView, pngs: dict[str, Path], out_dir: Path)
     table(success_display(view.success), "cross-success", "Success per stratum (95 % Wilson interval)")
     figure("success_strata", "success per stratum")
     figure("performance_profile", "performance profile")
-    chi = (f"Friedman chi2 = {test.statistic:.2f}, p = {tables._pvalue(test.pvalue)}; "
-           f"Iman-Davenport F = {test.iman_davenport:.2f}, p = {tables._pvalue(test.iman_davenport_pvalue)}"
-           if np.isfinite(test.statistic) else "; ".join(test.notes))
-    para(f"Average ranks of median path cost over {test.n_problems} problems (1 = best). {chi}. "
-         f"Post-hoc: {'Nemenyi' if test.posthoc == 'nemenyi' else 'Holm-corrected Friedman z-tests'}; "
+    para(f"Average ranks of median path cost over {test.n_problems} problems (1 = best). "
+         f"{friedman_text(test)}. {posthoc_text(test)}; "
          f"critical difference (Nemenyi, alpha {test.alpha:g}) = {test.critical_difference:.2f}.")
     table(ranks_display(test), "cross-ranks", "Average rank")
     table(pairs_display(test), "cross-pairs", f"Post-hoc comparisons ({test.posthoc})")

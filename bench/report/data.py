@@ -12,12 +12,23 @@ import pandas as pd
 
 from bench import storage
 from bench.errors import UsageError
+from bench.geo import GeoFrame
 
 TRIAL_COLUMNS = ("run_key", "planner", "planner_id", "world", "trial", "seed", "status", "success")
 PATH_COLUMNS = ("run_key", "index", "x", "y", "z")
 PROGRESS_COLUMNS = ("run_key", "iteration", "time_s", "best_cost")
 WORLD_ARRAYS = ("x", "y", "z", "bounds", "start", "goal")
 ARROW_ARRAYS = ("arrow_x", "arrow_y", "arrow_u", "arrow_v", "arrow_depth_m", "arrow_time_s")
+GEO_FRAME = "geo_frame"  # lon0, lat0, x_offset, y_offset of a geographic world's GeoFrame
+
+
+def geo_frame_array(geo: GeoFrame) -> np.ndarray:
+    return np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset], dtype=float)
+
+
+def geo_frame_from(values: np.ndarray) -> GeoFrame:
+    lon0, lat0, x_offset, y_offset = (float(v) for v in np.asarray(values, dtype=float).reshape(4))
+    return GeoFrame(lon0, lat0, x_offset, y_offset)
 
 
 @dataclass
@@ -34,6 +45,7 @@ class Seabed:
     surface_z: float | None = None  # the sea surface (None: the top of the bounds)
     arrows: tuple[np.ndarray, ...] | None = None  # gx, gy, u, v at the planning depth, depth, t
     arrows3d: np.ndarray | None = None  # (M, 6) x, y, z, u, v, w on a few depth layers
+    geo: GeoFrame | None = None  # lon/lat of a world from geographic data (its graticule)
 
     @property
     def surface(self) -> float:
@@ -68,6 +80,11 @@ class Results:
         return list(dict.fromkeys(self.trials.loc[self.trials["world"] == world, "planner"]))
 
 
+def read_config(results_dir: Path) -> dict[str, Any]:
+    """A results folder's config.json ({} when there is none)."""
+    return _read_json(Path(results_dir) / "config.json")
+
+
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
         return {}
@@ -94,9 +111,44 @@ def _read_seabed(path: Path) -> Seabed:
                 arrays["arrows"] = tuple(np.asarray(npz[k], dtype=float) for k in ARROW_ARRAYS)
             if "arrows3d" in npz.files:
                 arrays["arrows3d"] = np.asarray(npz["arrows3d"], dtype=float).reshape(-1, 6)
+            if GEO_FRAME in npz.files:
+                arrays["geo"] = geo_frame_from(npz[GEO_FRAME])
     except Exception as exc:
         raise UsageError(f"{path} cannot be read as a seabench world ({exc})") from exc
     return Seabed(**arrays)
+
+
+def component_text(entry: dict[str, Any]) -> str:
+    """A configured component as a reader names it: label, its id when the label differs, and
+    its resolved parameters, e.g. `uniform (u=0.3, v=0, w=0)`."""
+    name = str(entry.get("label") or entry.get("id") or "")
+    ident = str(entry.get("id") or name)
+    params = entry.get("params") or {}
+    shown = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+             for k, v in sorted(params.items()) if v is not None]
+    inside = ", ".join(([ident] if ident != name else []) + shown)
+    return f"{name} ({inside})" if inside else name
+
+
+FIELD_TEXTS = {"current_field": "currents", "score_field": "score_currents"}  # new column: trials column
+
+
+def with_field_texts(trials: pd.DataFrame, config: dict[str, Any]) -> pd.DataFrame:
+    """`current_field` and `score_field`: the current field each trial planned in and the second
+    field its path was scored in ([score_currents]), with their parameters from the run's
+    resolved configuration (keyed by world label); the runs table's name where the configuration
+    does not say; empty without one."""
+    resolved = (config.get("resolved") or {}) if config else {}
+    out = trials
+    for column, source in FIELD_TEXTS.items():
+        if source not in trials.columns:
+            continue
+        named = trials[source].fillna("").astype(str)
+        entries = resolved.get(source) or {}
+        texts = {w: component_text(e) for w, e in entries.items() if isinstance(e, dict)}
+        full = trials["world"].astype(str).map(texts)
+        out = out.assign(**{column: full.where(named != "", "").fillna(named)})
+    return out
 
 
 def load_one(results_dir: Path) -> Results:
@@ -117,9 +169,9 @@ def load_one(results_dir: Path) -> Results:
         npz = storage.world_file(results_dir, str(label))
         if npz is not None:
             worlds[label] = _read_seabed(npz)
-    source = Source(results_dir, _read_json(results_dir / "config.json"),
+    source = Source(results_dir, read_config(results_dir),
                     _read_json(results_dir / "manifest.json"))
-    trials = trials.copy()
+    trials = with_field_texts(trials.copy(), source.config)
     trials["source"] = results_dir.name
     return Results(trials, paths, progress, worlds, [source])
 

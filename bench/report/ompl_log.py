@@ -23,6 +23,7 @@ import pandas as pd
 from bench.errors import UsageError
 from bench.labels import FileNames, label_stem
 from bench.report.data import Results, Source, load_results
+from bench.report.stats import shows_currents, shows_scores
 from bench.status import PlanStatus
 
 STATUSES = [s.value for s in PlanStatus]
@@ -51,6 +52,15 @@ RUN_PROPERTIES: list[tuple[str, str, Any]] = [
     ("trial", "INTEGER", "trial"),
     ("yaw within limit", "BOOLEAN", "yaw_within_limit"),
 ]
+# in currents or under a time or energy cost (`stats.shows_currents`): the planned path's cost,
+# travel time and energy; with --score-currents (`stats.shows_scores`) the same path in the
+# second field. Per trial, as in runs.parquet; the report's means are over successful trials
+# (and, scored, those that still reach the goal there).
+OCEAN_PROPERTIES: list[tuple[str, str, Any]] = [
+    ("cost", "REAL", "cost"), ("energy", "REAL", "energy_j"), ("travel time", "REAL", "travel_time_s")]
+SCORE_PROPERTIES: list[tuple[str, str, Any]] = [
+    ("score energy", "REAL", "score_energy_j"), ("score reached", "BOOLEAN", "score_reached"),
+    ("score travel time", "REAL", "score_travel_time_s")]
 PROGRESS_PROPERTIES = [("best cost", "REAL", "best_cost"), ("iterations", "INTEGER", "iteration"),
                        ("time", "REAL", "time_s")]
 
@@ -59,11 +69,16 @@ INT64_MAX = 2**63 - 1
 
 
 def run_properties(trials: pd.DataFrame) -> list[tuple[str, str, Any]]:
-    """The run properties; seeds beyond SQLite's int64 are stored as text, not rounded to REAL."""
+    """The run properties, sorted by name; seeds beyond SQLite's int64 are stored as text, not
+    rounded to REAL."""
+    properties = list(RUN_PROPERTIES)
+    properties += OCEAN_PROPERTIES if shows_currents(trials) else []
+    properties += SCORE_PROPERTIES if shows_scores(trials) else []
+    properties.sort(key=lambda p: p[0])
     seeds = pd.to_numeric(trials["seed"], errors="coerce")
     if seeds.notna().all() and all(int(v) <= INT64_MAX for v in trials["seed"]):
-        return RUN_PROPERTIES
-    return [(n, "VARCHAR(24)" if n == "seed" else t, s) for n, t, s in RUN_PROPERTIES]
+        return properties
+    return [(n, "VARCHAR(24)" if n == "seed" else t, s) for n, t, s in properties]
 
 
 def _value(value: Any, sql_type: str) -> str:
@@ -146,6 +161,10 @@ def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> lis
     first = trials.iloc[0]
     props = {"world_id": first.get("world_id", world), "world_params": first.get("world_params", "{}"),
              "results_folder": source.path.name}
+    for name, column in (("currents", "current_field"), ("score_currents", "score_field")):
+        fields = [f for f in dict.fromkeys(trials.get(column, pd.Series(dtype=str)).fillna("").astype(str)) if f]
+        if fields:  # " = " separates name and value in the log
+            props[name] = " / ".join(fields).replace(" = ", "=")
     lines = [f"seabench version {_token(version)}", f"Experiment {_token(world)}",
              f"{len(props)} experiment properties"]
     lines += [f"{k} TEXT = {str(v).replace(chr(10), ' ')}" for k, v in props.items()]

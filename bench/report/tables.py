@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 
 from bench.labels import md_text
+from bench.report.stats import ALPHA
 
-ALPHA = 0.05
 DASH = "\u2013"
 
 
@@ -111,21 +111,56 @@ def summary_display(summary: pd.DataFrame, ocean: bool = False) -> pd.DataFrame:
         "Failures": s["failures"].replace("", DASH),
     })
     if "flyable" in s.columns and s["flyable"].notna().any():
-        out.insert(2, "Flyable", [DASH if not np.isfinite(k) else f"{int(k)}/{n}"
-                                  for k, n in zip(s["flyable"].astype(float), s["trials"], strict=True)])
+        out.insert(2, "Flyable", [_count(k, n) for k, n in zip(s["flyable"].astype(float), s["trials"], strict=True)])
     if ocean:
         at = list(out.columns).index("Gap to lattice optimum") + 1
         out.insert(at, "Mean travel time (h)", [_num(v, 3) for v in s["mean_travel_time_h"]])
         out.insert(at + 1, "Mean energy (kJ)", [_num(v, 1) for v in s["mean_energy_kj"]])
+        if "score_field" in s.columns and (s["score_field"].fillna("") != "").any():
+            scored = {
+                SCORED_IN: s["score_field"].fillna("").replace("", DASH),
+                "Reached in score field": [_count(k, n) for k, n in zip(s["score_reached"], s["trials"], strict=True)],
+                "Mean travel time in score field (h)": [_num(v, 3) for v in s["mean_score_travel_time_h"]],
+                "Mean energy in score field (kJ)": [_num(v, 1) for v in s["mean_score_energy_kj"]],
+            }
+            for i, (name, values) in enumerate(scored.items()):
+                out.insert(at + 2 + i, name, list(values))
     return out.set_index(["World", "Planner"])
 
 
+SCORED_IN = "Scored in"
+SCORE_NOTE = ("in score field: the same paths flown in the second current field named under "
+              f"'{SCORED_IN}' (--score-currents: plan on a forecast, score on the next one); "
+              "reached: successful trials whose path still reaches the goal there, of all trials; "
+              "means over those")
+
+
+def _count(k: float, n: int) -> str:
+    return DASH if not np.isfinite(k) else f"{int(k)}/{n}"
+
+
+def too_few(needed: int, unit: str = "trials") -> str:
+    """The verdict of a test that cannot reach significance with the samples given."""
+    return f"too few {unit} to decide (need at least {int(needed)})"
+
+
+def pairwise_verdicts(pairs: pd.DataFrame) -> np.ndarray:
+    """The better planner where the Holm p is below ALPHA; where no outcome of these trials could
+    get it there, `too_few` (not "no significant difference", which would read as evidence);
+    "no difference" when the two costs were equal in every paired trial."""
+    better = np.where(pairs["a12"] > 0.5, pairs["planner_a"], pairs["planner_b"])
+    equal = (pairs["test"] == "wilcoxon") & (pairs["informative"] == 0)
+    verdict = np.where(pairs["decidable"], "no significant difference",
+                       [too_few(n) for n in pairs["trials_needed"]])
+    verdict = np.where(equal, "no difference (equal in every trial)", verdict)
+    return np.where(pairs["p_holm"] < ALPHA, better, verdict)
+
+
 def pairwise_display(pairs: pd.DataFrame) -> pd.DataFrame:
-    """Pairwise tests with the winner named only when the Holm-corrected p is below 0.05."""
+    """Pairwise tests with the winner named only when the Holm-corrected p is below ALPHA, and
+    the smallest Holm p these trials could give at all."""
     if pairs.empty:
         return pd.DataFrame()
-    better = np.where(pairs["a12"] > 0.5, pairs["planner_a"], pairs["planner_b"])
-    verdict = np.where(pairs["p_holm"] < ALPHA, better, "no significant difference")
     out = pd.DataFrame({
         "World": pairs["world"], "A": pairs["planner_a"], "B": pairs["planner_b"],
         "Test": pairs["test"],
@@ -135,9 +170,10 @@ def pairwise_display(pairs: pd.DataFrame) -> pd.DataFrame:
         "Median B (km)": [_num(v) for v in pairs["median_b"]],
         "p": [_pvalue(p) for p in pairs["p_value"]],
         "p (Holm)": [_pvalue(p) for p in pairs["p_holm"]],
+        "Smallest possible p (Holm)": [_pvalue(p) for p in pairs["p_holm_min"]],
         "A12": [_num(v) for v in pairs["a12"]],
         "Cliff's delta": [_num(v) for v in pairs["cliffs_delta"]],
-        "Effect": pairs["effect"], "Shorter": verdict,
+        "Effect": pairs["effect"], "Shorter": pairwise_verdicts(pairs),
     })
     return out.set_index(["World", "A", "B"])
 
