@@ -49,6 +49,84 @@ def paper_in_current(**kw) -> Experiment:
     return Experiment(**base)
 
 
+def _table_rows(lines: list[str], header_has: str, sep: str) -> dict[str, dict[str, str]]:
+    """planner -> {column: cell} of the first text table whose header holds `header_has`
+    (rich's box characters or Markdown pipes as `sep`)."""
+    at = next(i for i, line in enumerate(lines) if header_has in line and line.strip().startswith(sep[0]))
+    names = [c.strip() for c in lines[at].strip().strip(sep[0]).split(sep[0])]
+    rows: dict[str, dict[str, str]] = {}
+    for line in lines[at + 1:]:
+        if not line.strip().startswith(sep[1]):
+            if rows:
+                break
+            continue
+        cells = [c.strip() for c in line.strip().strip(sep[1]).split(sep[1])]
+        if len(cells) == len(names) and not set(cells[0]) <= set("-: "):
+            row = dict(zip(names, cells, strict=True))
+            rows[row.get("planner") or row["Planner"]] = row
+    return rows
+
+
+def assert_scores_everywhere(run_dir: Path, trials: pd.DataFrame, field: str) -> None:
+    """The scored travel time, energy and reached count per planner, computed here from the runs
+    table, are the numbers of bench run's summary, the report (Markdown and summary.csv) and the
+    OMPL database, and each names the second field with its parameters."""
+    import sqlite3
+
+    from rich.console import Console
+
+    from bench import cli
+    from bench.report import build_report, export_ompl
+
+    expected = {}
+    for planner, g in trials.groupby("planner"):
+        kept = g[g["success"] & g["score_reached"].astype(bool)]
+        expected[planner] = (len(kept), len(g), kept["score_travel_time_s"].mean() / 3600,
+                             kept["score_energy_j"].mean() / 1000)
+    console = Console(width=400, record=True)
+    original, cli.out = cli.out, console
+    try:
+        cli.print_tables(_with_dir(trials, run_dir))
+    finally:
+        cli.out = original
+    text = console.export_text()
+    assert field in " ".join(text.split())
+    shown = _table_rows(text.splitlines(), "scored h", "┃│")
+    report_dir = build_report([run_dir]).parent
+    md = _table_rows((report_dir / "report.md").read_text().splitlines(), "Scored in", "||")
+    csv = pd.read_csv(report_dir / "tables" / "summary.csv").set_index("planner")
+    db = export_ompl(run_dir, "ompl-db", run_dir / "runs.db")
+    with sqlite3.connect(db) as conn:
+        runs = pd.read_sql("SELECT plannerConfigs.name AS planner, runs.* FROM runs JOIN plannerConfigs"
+                           " ON runs.plannerid = plannerConfigs.id", conn)
+        (named,) = conn.execute("SELECT score_currents FROM experiments").fetchone()
+    assert named == field
+    for planner, (k, n, hours, kj) in expected.items():
+        numbers = (f"{hours:.3f}", f"{kj:.1f}")
+        cli_row, md_row = shown[planner], md[planner]
+        assert (cli_row["scored h"], cli_row["scored kJ"]) == (numbers if k else ("-", "-"))
+        assert cli_row["reached"] == md_row["Reached in score field"] == f"{k}/{n}"
+        assert md_row["Scored in"] == field
+        assert (md_row["Mean travel time in score field (h)"], md_row["Mean energy in score field (kJ)"]) == (
+            numbers if k else ("\u2013", "\u2013"))
+        assert csv.loc[planner, "score_reached"] == k and csv.loc[planner, "score_field"] == field
+        if k:
+            assert csv.loc[planner, "mean_score_travel_time_h"] == pytest.approx(hours, rel=1e-12)
+            assert csv.loc[planner, "mean_score_energy_kj"] == pytest.approx(kj, rel=1e-12)
+        mine = runs[runs["planner"] == planner]
+        flown = mine[(mine["solved"] == 1) & (mine["score_reached"] == 1)]
+        assert len(flown) == k and len(mine) == n
+        if k:
+            assert flown["score_travel_time"].mean() / 3600 == pytest.approx(hours, rel=1e-12)
+            assert flown["score_energy"].mean() / 1000 == pytest.approx(kj, rel=1e-12)
+
+
+def _with_dir(trials: pd.DataFrame, run_dir: Path) -> pd.DataFrame:
+    out = trials.copy()
+    out.attrs["run_dir"] = str(run_dir)
+    return out
+
+
 def test_paper_uniform_current_travel_time_is_the_velocity_triangle(tmp_path):
     """`--currents uniform --current-param u=0.5 --cost time` on paper: every stored travel time
     and energy is the velocity triangle's, the score on a second field too, and the time optimum
@@ -75,6 +153,7 @@ def test_paper_uniform_current_travel_time_is_the_velocity_triangle(tmp_path):
         assert row["score_reached"] and row["score_currents"] == "uniform"
         checked += 1
     assert checked >= 6
+    assert_scores_everywhere(run_dir, trials, "uniform (u=-0.4, v=0.3, w=0)")
     # the reference optimum runs under the same cost and currents: it is the lattice optimum's row
     optimum = trials.loc[trials["planner"] == "lattice_optimum", "cost"]
     assert np.allclose(trials["optimum_cost"], optimum.iloc[0], rtol=1e-12)
@@ -106,6 +185,7 @@ def test_a_score_field_stronger_than_the_vehicle_is_not_reached_and_the_report_s
     assert "plan view of paper" in md and (run_dir / "figures" / "plan_paper.png").is_file()
     assert "cost optimised: time" in md and "limits: report" in md
     assert "Mean travel time (h)" in md and "Mean energy (kJ)" in md
+    assert_scores_everywhere(run_dir, trials, "uniform (u=-3, v=0, w=0)")  # reached 0/1, no means
     html = (run_dir / "report.html").read_text()
     assert "data:image/png;base64," in html and "(cost optimised: time)" in html
 

@@ -488,3 +488,147 @@ def test_floating_point_noise_is_a_tie() -> None:
     })
     row = rs.compare(trials).iloc[0]
     assert row["a12"] == 0.5 and row["p_value"] == 1.0
+
+
+# ---------------------------------------------------------------- maps of geographic worlds
+
+
+def _degrees(label: str) -> float:
+    """5°E -> 5, 12.5°S -> -12.5, 180° -> 180."""
+    number = float(label.rstrip("ENSW").rstrip("\u00b0"))
+    return -number if label.endswith(("S", "W")) else number
+
+
+def _check_graticule(fig, geo) -> tuple[list[float], list[float]]:
+    """Every graticule line is a meridian or a parallel of `geo` (its points' lon or lat are
+    constant, read back through the projection), and every label on the top (longitude) and
+    right (latitude) edge names the line that leaves the map there. Returns the labelled values."""
+    ax = fig.axes[0]
+    lines = [line for line in ax.get_lines() if line.get_gid() == "graticule"]
+    assert len(lines) >= 4
+    constant = {"lon": [], "lat": []}
+    for line in lines:
+        lon, lat = geo.to_lonlat(np.asarray(line.get_xdata()) * 1e3, np.asarray(line.get_ydata()) * 1e3)
+        lon = (lon - geo.lon0 + 180.0) % 360.0 - 180.0 + geo.lon0
+        kind = "lon" if np.ptp(lon) < 1e-6 else "lat"
+        assert np.ptp(lat if kind == "lat" else lon) < 1e-6
+        constant[kind].append(float((lon if kind == "lon" else lat)[0]))
+    top, right = (child for child in ax.child_axes if hasattr(child, "_functions"))
+    x1, y1 = ax.get_xlim()[1], ax.get_ylim()[1]
+    labelled = {"lon": [], "lat": []}
+    for axis, kind in ((top, "lon"), (right, "lat")):
+        ticks = axis.get_xticks() if kind == "lon" else axis.get_yticks()
+        labels = axis.get_xticklabels() if kind == "lon" else axis.get_yticklabels()
+        for tick, text in zip(ticks, labels, strict=True):
+            value = _degrees(text.get_text())
+            x, y = (tick, y1) if kind == "lon" else (x1, tick)
+            lon, lat = geo.to_lonlat(x * 1e3, y * 1e3)
+            where = float(lon) if kind == "lon" else float(lat)
+            # placed by interpolating along the line: within 1e-4 degrees (about 10 m)
+            assert (where - value + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-4)
+            assert any((value - c + 180.0) % 360.0 - 180.0 == pytest.approx(0, abs=1e-9) for c in constant[kind])
+            labelled[kind].append(value)
+    assert labelled["lon"] and labelled["lat"]
+    return labelled["lon"], labelled["lat"]
+
+
+def test_plan_view_of_a_real_geographic_grid_has_a_lonlat_graticule() -> None:
+    """guinea_bay.nc (lon 0-5 E, lat 0-5 N): meridians 1-4 E and parallels 1-4 N, read back."""
+    from bench.report.ocean import plan_view
+    from tests.conftest import shared_file
+    from worlds.grid import GridWorld
+
+    world = GridWorld(path=str(shared_file("guinea_bay.nc"))).build()
+    fig = plan_view(world, {"straight": np.stack([world.start, world.goal])})
+    lons, lats = _check_graticule(fig, world.geo)
+    assert lons == pytest.approx([1, 2, 3, 4]) and lats == pytest.approx([1, 2, 3, 4])
+    assert fig.axes[0].child_axes[0].get_xticklabels()[0].get_text() == "1\u00b0E"
+
+
+def test_graticule_across_the_antimeridian_and_south_west() -> None:
+    import matplotlib.pyplot as plt
+
+    from bench.geo import frame_for
+    from bench.report.ocean import graticule
+
+    for lon, lat, want in (([175.0, 185.0], [15.0, 25.0], "180\u00b0"), ([-70.5, -70.0], [-33.2, -33.0], "70.2\u00b0W")):
+        geo = frame_for(np.array(lon), np.array(lat))
+        x, y = geo.to_world(np.array([lon[0], lon[1], lon[0], lon[1]]), np.array([lat[0], lat[0], lat[1], lat[1]]))
+        fig, ax = plt.subplots()
+        ax.set_xlim(x.min() / 1e3, x.max() / 1e3)
+        ax.set_ylim(y.min() / 1e3, y.max() / 1e3)
+        graticule(ax, geo, (x.min(), x.max(), y.min(), y.max()))
+        lons, lats = _check_graticule(fig, geo)
+        texts = [t.get_text() for t in ax.child_axes[0].get_xticklabels()]
+        assert want in texts and all(t.endswith(("E", "W", "\u00b0")) for t in texts)
+        assert all(min(lat) <= v <= max(lat) for v in lats)
+        plt.close(fig)
+
+
+def test_current_map_has_an_arrow_key_and_a_graticule(tmp_path: Path) -> None:
+    """A ROMS model world (geographic): the plan view's quiverkey shows a round speed no faster
+    than the fastest arrow, drawn to the arrows' own scale; the graticule is there too."""
+    from matplotlib.quiver import Quiver, QuiverKey
+
+    from bench.report.ocean import arrow_grid, plan_view, planning_depth
+    from tests.test_currents import write_roms
+    from worlds.ocean_model import OceanModelWorld
+
+    path = tmp_path / "roms.nc"
+    write_roms(path, 2)
+    world = OceanModelWorld(path=str(path)).build()
+    field = world.currents.build(world)
+    fig = plan_view(world, {}, field, "time")
+    ax = fig.axes[0]
+    (key,) = [a for a in ax.artists if isinstance(a, QuiverKey)]
+    (quiver,) = [c for c in ax.collections if isinstance(c, Quiver)]
+    _, _, u, v = arrow_grid(world, field, planning_depth(world, {}))
+    fastest = float(np.nanmax(np.hypot(u, v)))
+    assert key.Q is quiver and 0 < key.U <= fastest and key.U in (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
+    assert key.text.get_text() == f"{key.U:g} m/s"
+    _check_graticule(fig, world.geo)
+
+
+def test_report_of_a_geographic_world_draws_the_graticule(tmp_path: Path) -> None:
+    """A results folder whose saved world carries its geographic frame (`geo_arrays`, saved
+    beside the seabed): the report's plan view has the graticule, its SVG the graticule lines."""
+    from bench import storage
+    from bench.report.figures import world_figures, write_figures
+    from bench.report.ocean import geo_arrays
+    from tests.conftest import shared_file
+    from worlds.grid import GridWorld
+
+    world = GridWorld(path=str(shared_file("guinea_bay.nc"))).build()
+    run = write_results(tmp_path / "20240501-120000-grid", planners=["lattice_optimum"], trials=2)
+    storage.save_world(run, "paper", world, {}, geo_arrays(world))
+    results = load_results([run])
+    assert results.worlds["paper"].geo.__getstate__() == world.geo.__getstate__()
+    plan = world_figures(results, "paper")["plan"]
+    _check_graticule(plan, world.geo)
+    write_figures(results, "paper", run / "figures", "paper")  # what build_report writes
+    assert 'id="graticule' in (run / "figures" / "plan_paper.svg").read_text()
+    # a world without a frame has no graticule
+    plain = write_results(tmp_path / "plain", planners=["lattice_optimum"], trials=2)
+    assert load_results([plain]).worlds["paper"].geo is None
+    lines = world_figures(load_results([plain]), "paper")["plan"].axes[0].get_lines()
+    assert not [line for line in lines if line.get_gid() == "graticule"]
+
+
+@pytest.mark.xfail(strict=True, reason="bench/harness.py does not yet save the world's frame: it must "
+                   "pass bench.report.ocean.geo_arrays(pw.world) to storage.save_world with the arrows")
+def test_a_run_on_a_real_geographic_grid_reports_its_graticule(tmp_path: Path) -> None:
+    from bench.experiment import Entry, Experiment
+    from bench.harness import run_experiment
+    from bench.plugins import load_registry
+    from bench.report.figures import world_figures
+    from tests.conftest import shared_file
+
+    grid = Entry("grid", {"path": str(shared_file("guinea_bay.nc"))})
+    exp = Experiment(planners=(Entry("lattice_optimum"),), worlds=(grid,), trials=1, jobs=1,
+                     time_limit=5.0, reference="none")
+    run_dir, _ = run_experiment(exp, load_registry(), tmp_path)
+    results = load_results([run_dir])
+    seabed = results.worlds["grid"]
+    assert seabed.geo is not None
+    lons, lats = _check_graticule(world_figures(results, "grid")["plan"], seabed.geo)
+    assert lons == pytest.approx([1, 2, 3, 4]) and lats == pytest.approx([1, 2, 3, 4])

@@ -140,10 +140,12 @@ def seabed_3d(seabed: Seabed, paths: dict[str, dict[str, np.ndarray]],
     ax.set_zlabel("z (km)")
     if seabed.arrows3d is not None and len(seabed.arrows3d):
         a = seabed.arrows3d
-        span = max(np.ptp(gx), np.ptp(gy)) / 25.0  # km of arrow per m/s of the fastest current
-        scale = span / max(float(np.nanmax(np.hypot(a[:, 3], a[:, 4]))), 1e-9)
+        span = max(np.ptp(gx), np.ptp(gy)) / 25.0  # km of arrow of the fastest current
+        fastest = float(np.nanmax(np.hypot(a[:, 3], a[:, 4])))
+        scale = span / max(fastest, 1e-9)
         ax.quiver(a[:, 0] / 1000, a[:, 1] / 1000, a[:, 2] / 1000, a[:, 3] * scale, a[:, 4] * scale,
-                  a[:, 5] * scale, color="teal", alpha=0.6, linewidth=0.8, label="currents")
+                  a[:, 5] * scale, color="teal", alpha=0.6, linewidth=0.8,
+                  label=f"currents (longest arrow: {fastest:.2g} m/s)")  # the 3D view's arrow key
     ax.set_box_aspect((np.ptp(gx), np.ptp(gy), 0.3 * max(np.ptp(gx), np.ptp(gy))))
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title("Seabed with each planner's best and median path")
@@ -166,7 +168,7 @@ def plan_view(seabed: Seabed, paths: dict[str, dict[str, np.ndarray]], colour: d
     best = {names[p]: kinds["best"] for p, kinds in paths.items() if "best" in kinds}
     shown = {names[p]: colour[p] for p in paths}
     fig = plan_view_arrays(seabed.x, seabed.y, seabed.z, seabed.surface, seabed.start, seabed.goal,
-                           best, seabed.arrows, cost, mpl_text(world), colours=shown)
+                           best, seabed.arrows, cost, mpl_text(world), colours=shown, geo=seabed.geo)
     return fig
 
 

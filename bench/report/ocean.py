@@ -15,9 +15,13 @@ from typing import Any
 import numpy as np
 
 from bench.currents import CurrentField
+from bench.geo import GeoFrame
 from bench.world import World
 
 ARROWS = 22  # arrows per side of the plan view
+GRATICULE_STEPS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 30.0)  # degrees
+GRATICULE_LINES = 7  # at most this many meridians (and parallels) across a map
+KEY_SPEEDS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)  # m/s an arrow key can show
 
 
 def planning_depth(world: World, paths: dict[str, np.ndarray]) -> float:
@@ -44,6 +48,85 @@ def arrow_grid(
     return gx, gy, u, v
 
 
+def geo_arrays(world: World) -> dict[str, np.ndarray]:
+    """The world's geographic frame as arrays to save beside its seabed (`geo_frame`: lon0, lat0,
+    x and y offsets), so that the report can draw a graticule without the data file; nothing for
+    a world without one."""
+    from bench.report.data import GEO_FRAME, geo_frame_array
+
+    return {} if world.geo is None else {GEO_FRAME: geo_frame_array(world.geo)}
+
+
+def _step(span: float, steps: tuple[float, ...], most: int) -> float:
+    """The smallest step that puts at most `most` lines across `span`."""
+    return next((s for s in steps if span / s <= most), steps[-1])
+
+
+def degrees(value: float, step: float, positive: str, negative: str) -> str:
+    """A graticule label: 5°E, 12.5°S, 0°, 180° (longitudes folded into -180..180)."""
+    if positive == "E":
+        value = (value + 180.0) % 360.0 - 180.0
+        value = 180.0 if np.isclose(value, -180.0) else value
+    decimals = max(0, int(-np.floor(np.log10(step) + 1e-9)))
+    text = f"{abs(value):.{decimals}f}"
+    if float(text) == 0.0 or (positive == "E" and float(text) == 180.0):
+        return f"{text}\u00b0"
+    return f"{text}\u00b0{positive if value > 0 else negative}"
+
+
+def graticule(ax: Any, geo: GeoFrame, extent_m: tuple[float, float, float, float]) -> dict[str, list[Any]]:
+    """Meridians and parallels of `geo` drawn through the projection over a plan view in km
+    (`extent_m` = x0, x1, y0, y1 in world metres), labelled in degrees where they leave the map:
+    meridians along the top edge, parallels along the right edge. Returns the lines and the
+    two label axes (`gid` "graticule" on each line)."""
+    x0, x1, y0, y1 = extent_m
+    gx, gy = np.meshgrid(np.linspace(x0, x1, 41), np.linspace(y0, y1, 41))
+    lon, lat = geo.to_lonlat(gx, gy)
+    lon = (lon - geo.lon0 + 180.0) % 360.0 - 180.0 + geo.lon0  # continuous across 180°
+    ok = np.isfinite(lon) & np.isfinite(lat)
+    if not ok.any():
+        return {"lines": [], "labels": []}
+    lon, lat = lon[ok], lat[ok]
+    km = 1e-3
+    out: dict[str, list[Any]] = {"lines": [], "labels": []}
+    spans = {"lon": (lon.min(), lon.max()), "lat": (lat.min(), lat.max())}
+    ticks: dict[str, tuple[list[float], list[str]]] = {"lon": ([], []), "lat": ([], [])}
+    for kind, (low, high) in spans.items():
+        step = _step(float(high - low), GRATICULE_STEPS, GRATICULE_LINES)
+        values = np.arange(np.ceil(low / step - 1e-9) * step, high + 1e-9 * step, step)
+        other = spans["lat" if kind == "lon" else "lon"]
+        along = np.linspace(other[0], other[1], 200)
+        for value in values:
+            if kind == "lon":
+                x, y = geo.to_world(np.full_like(along, value), along)
+                where = float(np.interp(y1, y, x, left=np.nan, right=np.nan)) if np.all(np.diff(y) > 0) else np.nan
+                label = degrees(float(value), step, "E", "W")
+            else:
+                x, y = geo.to_world(along, np.full_like(along, value))
+                where = float(np.interp(x1, x, y, left=np.nan, right=np.nan)) if np.all(np.diff(x) > 0) else np.nan
+                label = degrees(float(value), step, "N", "S")
+            (line,) = ax.plot(np.asarray(x) * km, np.asarray(y) * km, color="k", lw=0.7, ls=(0, (4, 3)),
+                              alpha=0.45, scalex=False, scaley=False, zorder=2, gid="graticule")
+            out["lines"].append(line)
+            if np.isfinite(where):
+                ticks[kind][0].append(where * km)
+                ticks[kind][1].append(label)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks(ticks["lon"][0], ticks["lon"][1], fontsize=7)
+    right = ax.secondary_yaxis("right")
+    right.set_yticks(ticks["lat"][0], ticks["lat"][1], fontsize=7)
+    for axis in (top, right):
+        axis.tick_params(length=3, pad=1, colors="0.25")
+    out["labels"] = [top, right]
+    return out
+
+
+def key_speed(speeds: np.ndarray) -> float:
+    """The arrow key's speed: the largest round value (1-2-5) not above the fastest arrow."""
+    fastest = float(np.nanmax(speeds)) if np.isfinite(speeds).any() else 0.0
+    return max((v for v in KEY_SPEEDS if v <= fastest), default=KEY_SPEEDS[0])
+
+
 def plan_view(
     world: World,
     paths: dict[str, np.ndarray],
@@ -60,7 +143,7 @@ def plan_view(
         arrows = (*arrow_grid(world, currents, depth_m, t), depth_m, t)
     hf = world.heightfield
     return plan_view_arrays(hf.x, hf.y, hf.z, world.surface_z, world.start, world.goal, paths,
-                            arrows, cost_name, world.name, ax, colours)
+                            arrows, cost_name, world.name, ax, colours, world.geo)
 
 
 def plan_view_arrays(
@@ -76,9 +159,11 @@ def plan_view_arrays(
     name: str = "",
     ax: Any = None,
     colours: dict[str, str] | None = None,
+    geo: GeoFrame | None = None,
 ) -> Any:
     """The plan view from plain arrays (a saved world): seabed heights `z` (ny, nx) on axes x, y,
-    the surface height, endpoints, paths, and `arrows` = (gx, gy, u, v, depth_m, t) or None."""
+    the surface height, endpoints, paths, `arrows` = (gx, gy, u, v, depth_m, t) or None, and a
+    lon/lat graticule when the world has a geographic frame `geo`."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,11 +189,21 @@ def plan_view_arrays(
     if len(np.unique(levels)) > 1:
         ax.contour(x * km, y * km, depth, levels=levels[1:-1], colors="k", linewidths=0.4, alpha=0.4)
     title = f"{name}: plan view, cost optimised: {cost_name}" if name else f"Plan view, cost optimised: {cost_name}"
+    if geo is not None:
+        graticule(ax, geo, (float(x[0]), float(x[-1]), float(y[0]), float(y[-1])))
     if arrows is not None:
         gx, gy, u, v, depth_m, t = arrows
-        q = ax.quiver(np.asarray(gx) * km, np.asarray(gy) * km, u, v, color="teal", alpha=0.8, width=0.003)
-        ax.quiverkey(q, 0.8, -0.12, 0.5, "0.5 m/s", labelpos="E", coordinates="axes")
+        u, v = np.asarray(u, float), np.asarray(v, float)
         title += f"\ncurrents at {float(depth_m):.0f} m depth, t = {float(t) / 3600:.1f} h"
+        if np.nanmax(np.hypot(u, v), initial=0.0) > 0:
+            q = ax.quiver(np.asarray(gx) * km, np.asarray(gy) * km, u, v, color="teal", alpha=0.8,
+                          width=0.003, zorder=3)
+            speed = key_speed(np.hypot(u, v))
+            key = ax.quiverkey(q, 0.88, 0.035, speed, f"{speed:g} m/s", labelpos="N",
+                               coordinates="axes", color="k", fontproperties={"size": 8}, zorder=6)
+            key.text.set_bbox({"facecolor": "white", "alpha": 0.8, "edgecolor": "none", "pad": 1.5})
+        else:  # nothing to draw, and no arrow to scale a key by
+            title += ": none (0 m/s)"
     for i, (label, path) in enumerate(paths.items()):
         if path is None or len(path) < 2:
             continue
@@ -117,6 +212,9 @@ def plan_view_arrays(
     if np.all(np.isfinite(start)):
         ax.plot(start[0] * km, start[1] * km, "o", color="green", ms=7, label="start")
         ax.plot(goal[0] * km, goal[1] * km, "*", color="red", ms=11, label="goal")
+    if geo is not None:  # the graticule's labels sit on the edges of the data
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
     ax.set_xlabel("x (km, east)")
     ax.set_ylabel("y (km, north)")
     ax.set_title(title, fontsize=10)
