@@ -477,6 +477,17 @@ def test_report_renders_in_chromium(report: Path, tmp_path: Path) -> None:
     probed.unlink()
 
 
+def test_differences_equal_but_for_rounding_tie() -> None:
+    """Two deterministic planners 1.1 km apart on every seed: the differences of their rounded
+    costs are one value (not 1.1 and 1.1000000000000014), so their ranks tie as they should."""
+    a = np.array([30.1, 31.1, 29.0, 40.3, 35.2])
+    b = a - 1.1
+    b[2] = a[2] + 1.1  # one trial the other way round
+    d = rs.paired_differences(a, b)
+    assert np.unique(np.abs(d)).size == 1
+    assert rs.paired_test(a, b) == pytest.approx(_signed_rank_brute(np.array([1.0, 1, -1, 1, 1])))
+
+
 def test_floating_point_noise_is_a_tie() -> None:
     """Two planners that find the same path (lengths equal but for rounding) are not ranked."""
     seeds = np.arange(8)

@@ -227,7 +227,7 @@ def posthoc_text(test: RankTest) -> str:
     text = f"Post-hoc: {name}"
     if not test.posthoc_decidable:
         text += (f", {tables.too_few(test.posthoc_problems_needed, 'problems')}: with "
-                 f"{test.n_problems} no pair can reach p < {test.alpha:g} (the smallest possible "
+                 f"{test.n_problems} no pair can reach p below {test.alpha:g} (the smallest possible "
                  f"p is {tables._pvalue(test.posthoc_min)})")
     return text
 

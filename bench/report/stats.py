@@ -6,6 +6,7 @@ with other failures (the convention of `failure = +inf cost`), and the counts ar
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -158,6 +159,7 @@ def paired_differences(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # a stand-in for +inf whose differences outrank every finite difference (same ranks as inf)
     big = finite.max() + np.ptp(finite) + 1.0 if finite.size else 1.0
     d = np.where(np.isinf(a), big, a) - np.where(np.isinf(b), big, b)
+    d = np.round(d, COST_DECIMALS)  # differences equal but for rounding tie, as costs do
     return d[d != 0]
 
 
@@ -180,12 +182,14 @@ def unpaired_test(a: np.ndarray, b: np.ndarray) -> float:
 MAX_TRIALS_NEEDED = 100_000  # a search bound, never reached for a family of a few hundred pairs
 
 
+@functools.lru_cache(maxsize=1024)
 def min_paired_p(n: int) -> float:
     """The smallest p `paired_test` can return from n non-zero differences: every difference of
     one sign (2 / 2^n with the exact distribution, whatever the ties)."""
     return signed_rank_p(np.ones(n)) if n > 0 else 1.0
 
 
+@functools.lru_cache(maxsize=1024)
 def min_unpaired_p(n_a: int, n_b: int) -> float:
     """The smallest p `unpaired_test` can return for samples of n_a and n_b: complete separation
     (2 / C(n_a + n_b, n_a) with the exact distribution)."""
