@@ -813,6 +813,9 @@ def finalize(run_dir: Path) -> pd.DataFrame:
     return pd.read_parquet(Path(run_dir) / "runs.parquet")
 
 
+GEO_FRAME = "geo_frame"  # lon0, lat0, x_offset, y_offset of a geographic world's GeoFrame
+
+
 def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
                extra: dict[str, np.ndarray] | None = None) -> Path:
     """worlds/<stem>.npz and .json, atomically; the stem is `bench.labels.label_stem(label)`.
@@ -822,11 +825,15 @@ def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
     stem = label_stem(label)
     hf = world.heightfield
     npz = folder / f"{stem}.npz"
+    arrays = dict(extra or {})
+    if world.geo is not None:  # so the report can draw a graticule without the data file
+        geo = world.geo
+        arrays[GEO_FRAME] = np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset], dtype=float)
     with atomic_write(npz) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
             fh,
             x=hf.x, y=hf.y, z=hf.z, bounds=world.bounds, start=world.start, goal=world.goal,
-            lattice_spacing=world.lattice_spacing, **(extra or {}),
+            lattice_spacing=world.lattice_spacing, **arrays,
         )
     write_json_atomic(folder / f"{stem}.json", {**summary, "label": label})
     return npz

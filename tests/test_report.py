@@ -601,17 +601,16 @@ def test_current_map_has_an_arrow_key_and_a_graticule(tmp_path: Path) -> None:
 
 
 def test_report_of_a_geographic_world_draws_the_graticule(tmp_path: Path) -> None:
-    """A results folder whose saved world carries its geographic frame (`geo_arrays`, saved
-    beside the seabed): the report's plan view has the graticule, its SVG the graticule lines."""
+    """A results folder whose saved world carries its geographic frame (saved beside the
+    seabed): the report's plan view has the graticule, its SVG the graticule lines."""
     from bench import storage
     from bench.report.figures import world_figures, write_figures
-    from bench.report.ocean import geo_arrays
     from tests.conftest import shared_file
     from worlds.grid import GridWorld
 
     world = GridWorld(path=str(shared_file("guinea_bay.nc"))).build()
     run = write_results(tmp_path / "20240501-120000-grid", planners=["lattice_optimum"], trials=2)
-    storage.save_world(run, "paper", world, {}, geo_arrays(world))
+    storage.save_world(run, "paper", world, {})
     results = load_results([run])
     assert results.worlds["paper"].geo.__getstate__() == world.geo.__getstate__()
     plan = world_figures(results, "paper")["plan"]
@@ -625,8 +624,6 @@ def test_report_of_a_geographic_world_draws_the_graticule(tmp_path: Path) -> Non
     assert not [line for line in lines if line.get_gid() == "graticule"]
 
 
-@pytest.mark.xfail(strict=True, reason="bench/harness.py does not yet save the world's frame: it must "
-                   "pass bench.report.ocean.geo_arrays(pw.world) to storage.save_world with the arrows")
 def test_a_run_on_a_real_geographic_grid_reports_its_graticule(tmp_path: Path) -> None:
     from bench.experiment import Entry, Experiment
     from bench.harness import run_experiment

@@ -19,13 +19,6 @@ PATH_COLUMNS = ("run_key", "index", "x", "y", "z")
 PROGRESS_COLUMNS = ("run_key", "iteration", "time_s", "best_cost")
 WORLD_ARRAYS = ("x", "y", "z", "bounds", "start", "goal")
 ARROW_ARRAYS = ("arrow_x", "arrow_y", "arrow_u", "arrow_v", "arrow_depth_m", "arrow_time_s")
-GEO_FRAME = "geo_frame"  # lon0, lat0, x_offset, y_offset of a geographic world's GeoFrame
-
-
-def geo_frame_array(geo: GeoFrame) -> np.ndarray:
-    return np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset], dtype=float)
-
-
 def geo_frame_from(values: np.ndarray) -> GeoFrame:
     lon0, lat0, x_offset, y_offset = (float(v) for v in np.asarray(values, dtype=float).reshape(4))
     return GeoFrame(lon0, lat0, x_offset, y_offset)
@@ -111,8 +104,8 @@ def _read_seabed(path: Path) -> Seabed:
                 arrays["arrows"] = tuple(np.asarray(npz[k], dtype=float) for k in ARROW_ARRAYS)
             if "arrows3d" in npz.files:
                 arrays["arrows3d"] = np.asarray(npz["arrows3d"], dtype=float).reshape(-1, 6)
-            if GEO_FRAME in npz.files:
-                arrays["geo"] = geo_frame_from(npz[GEO_FRAME])
+            if storage.GEO_FRAME in npz.files:
+                arrays["geo"] = geo_frame_from(npz[storage.GEO_FRAME])
     except Exception as exc:
         raise UsageError(f"{path} cannot be read as a seabench world ({exc})") from exc
     return Seabed(**arrays)

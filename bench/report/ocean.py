@@ -48,15 +48,6 @@ def arrow_grid(
     return gx, gy, u, v
 
 
-def geo_arrays(world: World) -> dict[str, np.ndarray]:
-    """The world's geographic frame as arrays to save beside its seabed (`geo_frame`: lon0, lat0,
-    x and y offsets), so that the report can draw a graticule without the data file; nothing for
-    a world without one."""
-    from bench.report.data import GEO_FRAME, geo_frame_array
-
-    return {} if world.geo is None else {GEO_FRAME: geo_frame_array(world.geo)}
-
-
 def _step(span: float, steps: tuple[float, ...], most: int) -> float:
     """The smallest step that puts at most `most` lines across `span`."""
     return next((s for s in steps if span / s <= most), steps[-1])
