@@ -153,11 +153,12 @@ class Campaign:
                                                        "problems": [p.hash for p in self.suite.problems]},
         }
 
-    def inputs(self) -> list[dict[str, Any]]:
+    def inputs(self, suite: bool = True) -> list[dict[str, Any]]:
         """Every input file of the campaign, fingerprinted (absolute path, size, sha256): files
         that a component's parameters name, files a world or field says it read
-        (`info["inputs"]`, e.g. an ocean model's grid file) and the suite file."""
-        named: list[Any] = [self.cost.params, self.experiment.suite]
+        (`info["inputs"]`, e.g. an ocean model's grid file) and the suite file (not with
+        `suite=False`: a resume reads the run's own copy, compared by its problems' hashes)."""
+        named: list[Any] = [self.cost.params, self.experiment.suite if suite else None]
         for pp in [*self.planners, *([self.reference] if self.reference else [])]:
             named += [pp.component.params, *(s.params for s in pp.smoothers)]
         for pw in self.worlds:
@@ -594,6 +595,8 @@ class Runner:
     ):
         self.c = campaign
         self.inputs = campaign.inputs()  # hashed once: the manifest and config.json both hold them
+        suite = campaign.experiment.suite
+        self._suite_file = str(Path(suite).resolve()) if suite and files_named_in(suite) else None
         self.say = on_phase or (lambda text: None)
         self.before_trials: Callable[[], None] = lambda: None  # the references are known
         self.run_dir = run_dir
@@ -622,7 +625,8 @@ class Runner:
 
     def write_setup(self) -> dict[str, Any]:
         exp = self.c.experiment
-        config = {**exp.to_dict(), "resolved": self.c.resolved(), "inputs": _input_digests(self.inputs)}
+        config = {**exp.to_dict(), "resolved": self.c.resolved(),
+                  "inputs": _input_digests([f for f in self.inputs if f["path"] != self._suite_file])}
         storage.write_json_atomic(self.run_dir / "config.json", config)
         storage.write_schema(self.run_dir, self.c.schema)
         man = storage.manifest(exp.seed, self.c.seeds, self.manifest_extra.get("plugins", []),
@@ -838,7 +842,7 @@ def check_resumable(campaign: Campaign, run_dir: Path) -> None:
         return
     saved_inputs = config.get("inputs")
     if isinstance(saved_inputs, dict):  # folders written before inputs were recorded have none
-        now_inputs = _input_digests(campaign.inputs())
+        now_inputs = _input_digests(campaign.inputs(suite=False))
         for path in sorted(set(saved_inputs) | set(now_inputs)):
             then, now = saved_inputs.get(path, "absent"), now_inputs.get(path, "absent")
             if then != now:

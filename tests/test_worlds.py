@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.ndimage import maximum_filter
 
@@ -193,6 +193,7 @@ def test_paper_exact_lattice_optimum(paper: World) -> None:
 
 @SLOW
 @given(seed=st.integers(0, 2**32 - 1))
+@example(seed=4169540224)  # its first terrain draw closed the passage (PaperWorld draws again)
 def test_paper_detour_holds_for_every_seed(seed: int) -> None:
     world = PaperWorld(seed=seed).build()
     assert straight_line_margin(world) < 0.0

@@ -140,27 +140,63 @@ class PaperWorld(WorldFactory):
     def build(self) -> World:
         self.validate_params()
         x, y = grid_axes(EXTENT[0], EXTENT[1], float(self.resolution))
-        z = paper_heights(
-            x,
-            y,
-            int(self.seed),
-            float(self.ridge_height),
-            float(self.hill_height),
-            int(self.n_hills),
-        )
         spacing = parse_spacing(self.lattice_spacing, SPACING)
-        return assemble(
-            "paper",
-            Heightfield(x, y, z),
-            EXTENT[2],
-            spacing,
-            self.start,
-            self.goal,
-            self.get_params(),
-            "Table 1 of Che, Liu & Yu (2020) on our own seabed: two ridges force a slalom",
-            default_start=START,
-            default_goal=GOAL,
-        )
+        # the design's promise, on the paper's own problem: its forward lattice reaches the goal
+        promised = self.start is None and self.goal is None and self.lattice_spacing is None
+        for attempt in range(MAX_DRAWS):
+            z = paper_heights(x, y, _draw_seed(int(self.seed), attempt), float(self.ridge_height),
+                              float(self.hill_height), int(self.n_hills))
+            world = assemble(
+                "paper",
+                Heightfield(x, y, z),
+                EXTENT[2],
+                spacing,
+                self.start,
+                self.goal,
+                self.get_params(),
+                "Table 1 of Che, Liu & Yu (2020) on our own seabed: two ridges force a slalom",
+                default_start=START,
+                default_goal=GOAL,
+            )
+            if not promised or int(self.seed) == 0 or forward_passable(world):
+                return world
+        return world  # the planners fail on it, honestly: no draw in MAX_DRAWS kept the promise
+
+
+MAX_DRAWS = 20  # terrain draws per seed until the forward lattice reaches the goal
+
+
+def _draw_seed(seed: int, attempt: int) -> int:
+    """The terrain seed of draw `attempt`: the seed itself first (every seed whose first draw
+    keeps the promise builds the terrain it always had), then seeds derived from it."""
+    if attempt == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, attempt]).generate_state(1, np.uint32)[0])
+
+
+def forward_passable(world: World) -> bool:
+    """The paper's planners can reach the goal: a path of the forward lattice (Table 1's window,
+    the default vehicle's safety sphere) from the start node to the goal node. On a rare draw a
+    seamount or a ridge's meander closes the passage the slalom needs; `build` draws again."""
+    from bench.lattice import window_half_widths
+    from bench.vehicle import Vehicle
+
+    vehicle = Vehicle()
+    lattice = world.lattice(vehicle.safety_radius)
+    wy, wz = window_half_widths(world.lattice_spacing, 1.0, vehicle.max_yaw_deg, vehicle.max_pitch_deg)
+    edges = lattice.forward_edge_free(wy, wz)
+    start, goal = lattice.nearest_index(world.start), lattice.nearest_index(world.goal)
+    reached = np.zeros(lattice.shape[1:], dtype=bool)
+    reached[start[1], start[2]] = True
+    for i in range(start[0], goal[0]):
+        step = np.zeros_like(reached)
+        for dj in range(-wy, wy + 1):
+            for dk in range(-wz, wz + 1):
+                j, k = np.nonzero(reached & edges[i, :, :, dj + wy, dk + wz])
+                inside = (j + dj >= 0) & (j + dj < reached.shape[0]) & (k + dk >= 0) & (k + dk < reached.shape[1])
+                step[j[inside] + dj, k[inside] + dk] = True
+        reached = step
+    return bool(reached[goal[1], goal[2]])
 
 
 @hookimpl
