@@ -94,6 +94,7 @@ def run(
     name: Annotated[str | None, typer.Option("--name", help="Name of the results folder.")] = None,
     results_dir: Annotated[Path, typer.Option("--results-dir", help="Where run folders go.")] = Path("results"),
     resume: Annotated[Path | None, typer.Option("--resume", help="Re-run only the missing trials of this results folder.")] = None,
+    allow_code_change: Annotated[bool, typer.Option("--allow-code-change", help="With --resume: go on although a plugin's code changed (each row keeps its code_hash).")] = False,
     report: Annotated[bool, typer.Option("--report", help="Write the comparison report when done.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or progress lines.")] = False,
     executor: Annotated[str | None, typer.Option("--executor", help="local (forked workers, default) or dask.")] = None,
@@ -149,7 +150,7 @@ def run(
         registry, plugins, _ = _registry()
         outcome = run_campaign(
             exp, registry, results_dir, resume, view.trial, view.start, plugins,
-            plugin_files=_plugin_files(), on_phase=view.phase,
+            plugin_files=_plugin_files(), on_phase=view.phase, allow_code_change=allow_code_change,
         )
     except CampaignInterrupted as exc:
         view.stop()
@@ -190,8 +191,8 @@ def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
         raise UsageError(f"cannot resume {resume}: config.json is not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise UsageError(f"cannot resume {resume}: config.json does not hold an experiment")
-    for record in ("resolved", "inputs"):  # the harness's records: what it resolved to, and read
-        data.pop(record, None)
+    for record in ("resolved", "inputs", "code"):  # the harness's records: what it resolved to,
+        data.pop(record, None)  # the files it read, the code it ran
     exp = experiment_from_dict(data)
     overrides = {k: v for k, v in execution.items() if v is not None}
     if execution.get("executor") is not None and execution["executor"] != exp.executor and execution.get("scheduler") is None:

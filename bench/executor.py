@@ -27,6 +27,7 @@ import errno
 import faulthandler
 import gc
 import io
+import math
 import multiprocessing as mp
 import os
 import resource
@@ -399,10 +400,11 @@ class LocalExecutor:
     def _read_phase(self, proc: _Proc) -> None:
         """Take in the worker's phase reports since the last look (the latest counts)."""
         data = _drain(proc.phases)
-        if len(data) >= _PHASE_MESSAGE.size:
-            index, began = _PHASE_MESSAGE.unpack_from(data, len(data) - _PHASE_MESSAGE.size)
+        index, began = (_PHASE_MESSAGE.unpack_from(data, len(data) - _PHASE_MESSAGE.size)
+                        if len(data) >= _PHASE_MESSAGE.size else (-1, 0.0))
+        if 0 <= index < len(PHASES) and math.isfinite(began):
             self._enter(proc, PHASES[index], began)
-        else:
+        else:  # nothing new, or garbage a plugin wrote into the pipe: the phase stays as it was
             self._looked(proc)
 
     def _collect(self, on_record: OnRecord) -> None:
@@ -425,8 +427,12 @@ class LocalExecutor:
         while proc.conn.poll():
             try:
                 kind, value = proc.conn.recv()
+                if kind not in ("done", "disk_full") or (kind == "done" and not isinstance(value, TrialRecord)):
+                    raise ValueError(f"unknown message {kind!r:.40}")
             except (EOFError, OSError):
                 return self._dead(proc)
+            except Exception as exc:  # a plugin wrote into the worker's link to us
+                return self._dead(proc, f"its messages to the harness were garbled ({_short(exc)})")
             if kind == "disk_full":
                 self._release(proc, keep=False)
                 raise DiskFull(errno.ENOSPC, f"disk full in a worker: {value}")
@@ -464,13 +470,13 @@ class LocalExecutor:
             proc.process.join()
         proc.close()
 
-    def _dead(self, proc: _Proc) -> TrialRecord:
+    def _dead(self, proc: _Proc, why: str | None = None) -> TrialRecord:
         item = proc.item
         assert item is not None
         proc.process.kill()  # the group: a dead worker's children must not live on
         proc.process.join()
         proc.close()
-        msg = death_message(proc.process.exitcode, self.memory_limit_mb)
+        msg = why or death_message(proc.process.exitcode, self.memory_limit_mb)
         if proc.phase == "prepare":
             self.broken[pair_of(item)] = (PlanStatus.CRASH, f"not run: {msg} in prepare (in an earlier trial)")
         return failure_record(item, self.ctx.schema, PlanStatus.CRASH, msg)
@@ -499,6 +505,10 @@ class LocalExecutor:
                 proc.process.join()
             proc.close()
         self._idle = []
+
+
+def _short(exc: BaseException) -> str:
+    return " ".join(f"{type(exc).__name__}: {exc}".split())[:120]
 
 
 def _drain(fd: int) -> bytes:

@@ -105,14 +105,34 @@ class Campaign:
     def trials(self) -> Iterator[Trial]:
         """Every trial of the campaign, in a fixed order, made lazily (bounded memory); the
         trials of one planning run (its smoothers) are adjacent."""
-        exp = self.experiment
         for pw in self.worlds:
             for pp in self.planners:
-                for index, seed in enumerate(self.seeds, start=1):
+                for index in range(1, len(self.seeds) + 1):
                     for smoother in pp.smoothers:
-                        yield Trial(pw.component, pp.component, index, seed, self.budget, exp.vehicle,
-                                    self.cost, pw.problem, pw.currents, exp.start_time_s,
-                                    pw.score_currents, exp.limits, smoother)
+                        yield self._trial(pw, pp, index, smoother)
+
+    def _trial(self, pw: PreparedWorld, pp: PreparedPlanner, index: int, smoother: Component) -> Trial:
+        exp = self.experiment
+        return Trial(pw.component, pp.component, index, self.seeds[index - 1], self.budget,
+                     exp.vehicle, self.cost, pw.problem, pw.currents, exp.start_time_s,
+                     pw.score_currents, exp.limits, smoother)
+
+    def owns(self, row: dict[str, Any]) -> bool:
+        """The row is a trial of this campaign: its world, planner, smoother and number name one,
+        and its run key is that trial's (a record appended from another experiment is not)."""
+        if not hasattr(self, "_by_name"):
+            self._by_name = (
+                {pw.component.name: pw for pw in self.worlds},
+                {Trial(Component("w"), pp.component, 1, 0, smoother=s).method: (pp, s)
+                 for pp in self.planners for s in pp.smoothers},
+            )
+        worlds, methods = self._by_name
+        pw = worlds.get(row.get("world"))
+        pair = methods.get(row.get("planner"))
+        index = row.get("trial")
+        if pw is None or pair is None or not isinstance(index, int) or not 1 <= index <= len(self.seeds):
+            return False
+        return self._trial(pw, pair[0], index, pair[1]).key == row.get("run_key")
 
     def n_trials(self) -> int:
         return len(self.worlds) * sum(len(pp.smoothers) for pp in self.planners) * len(self.seeds)
@@ -168,6 +188,30 @@ class Campaign:
                 named += [getattr(built, "info", {}).get("inputs", []) if built is not None else []]
         paths = sorted({path for value in named for path in files_named_in(value)})
         return [file_fingerprint(path) for path in paths]
+
+    def code(self) -> dict[str, dict[str, Any]]:
+        """The source of every plugin the campaign runs (`bench.identity.code_files`) and its
+        hash, by what it is: a resume refuses a folder whose plugin code changed."""
+        from bench.identity import code_files, code_identity
+
+        registry = self.registry
+        objects: dict[str, Any] = {}
+        for pp in [*self.planners, *([self.reference] if self.reference else [])]:
+            objects[f"planner {pp.component.id!r}"] = type(pp.planner)
+            for s in pp.smoothers:
+                if s.id != "none":
+                    objects[f"smoother {s.id!r}"] = registry.smoother_spec(s.id).load()
+        for pw in self.worlds:
+            objects[f"world {pw.component.id!r}"] = registry.world_spec(pw.component.id).load()
+            for comp in (pw.currents, pw.score_currents):
+                if comp is not None and comp.id != "none":
+                    objects[f"currents {comp.id!r}"] = registry.currents_spec(comp.id).load()
+        if self.cost.id in registry.costs:
+            objects[f"cost {self.cost.id!r}"] = registry.cost_spec(self.cost.id).load()
+        for mid, _spec, fn in self.metrics:
+            objects[f"metric {mid!r}"] = fn
+        return {what: {"sha256": code_identity(obj), "files": code_files(obj)}
+                for what, obj in sorted(objects.items())}
 
     def context(self, run_dir: Path | None) -> TrialContext:
         worlds = {pw.component.name: pw.world for pw in self.worlds}
@@ -624,9 +668,15 @@ class Runner:
                              exp.memory_limit_mb, logs)
 
     def write_setup(self) -> dict[str, Any]:
+        """config.json, schema.json, manifest.json, the worlds and the suite. A resume keeps the
+        code hashes the folder began with (config.json) and the manifest of every earlier
+        session: its own is appended under `resumes`."""
         exp = self.c.experiment
+        saved = storage.read_json(self.run_dir / "config.json") or {}
+        code = self.c.code()
         config = {**exp.to_dict(), "resolved": self.c.resolved(),
-                  "inputs": _input_digests([f for f in self.inputs if f["path"] != self._suite_file])}
+                  "inputs": _input_digests([f for f in self.inputs if f["path"] != self._suite_file]),
+                  "code": saved.get("code", code)}
         storage.write_json_atomic(self.run_dir / "config.json", config)
         storage.write_schema(self.run_dir, self.c.schema)
         man = storage.manifest(exp.seed, self.c.seeds, self.manifest_extra.get("plugins", []),
@@ -635,6 +685,11 @@ class Runner:
         man["clock"] = exp.clock
         man["warm_up"] = self.c.warm_up
         man["inputs"] = self.inputs
+        man["code"] = code
+        earlier = storage.read_json(self.run_dir / "manifest.json")
+        if isinstance(earlier, dict):  # a resume: this session joins the folder's history
+            earlier["resumes"] = [*earlier.get("resumes", []), man]
+            man = earlier
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.component.name, pw.world,
@@ -698,7 +753,7 @@ class Runner:
                 executor.run(self.c.work_items(optimum, skip), record, journal.sync_if_due)
         finally:
             journal.close()
-            man["end_time"] = storage.now_iso()
+            (man["resumes"][-1] if man.get("resumes") else man)["end_time"] = storage.now_iso()
             storage.write_json_atomic(self.run_dir / "manifest.json", man)
             self._drop_empty_logs()
         return ran[0], len(skip)
@@ -833,13 +888,23 @@ def _input_digests(inputs: list[dict[str, Any]]) -> dict[str, str | None]:
     return {f["path"]: f["sha256"] for f in inputs}
 
 
-def check_resumable(campaign: Campaign, run_dir: Path) -> None:
+def check_resumable(campaign: Campaign, run_dir: Path, allow_code_change: bool = False) -> None:
     """A results folder holds one experiment: resuming it with other settings, with an input
-    file that changed, or after a plugin changed its defaults, is refused with the difference
-    named."""
+    file that changed, after a plugin changed its defaults or, unless `allow_code_change`, its
+    code, is refused with the difference named."""
     config = storage.read_json(run_dir / "config.json")
     if not config:
         return
+    saved_code = config.get("code")
+    if isinstance(saved_code, dict) and not allow_code_change:
+        now_code = campaign.code()
+        for what in sorted(set(saved_code) & set(now_code)):
+            if saved_code[what].get("sha256") != now_code[what]["sha256"]:
+                files = ", ".join(Path(f).name for f in now_code[what]["files"]) or "no source file"
+                raise ConfigError(
+                    f"cannot resume {run_dir}: the code of {what} changed since the run started "
+                    f"({files}); start a new run, or pass --allow-code-change to add rows of the "
+                    "new code (each row keeps its code_hash)")
     saved_inputs = config.get("inputs")
     if isinstance(saved_inputs, dict):  # folders written before inputs were recorded have none
         now_inputs = _input_digests(campaign.inputs(suite=False))
@@ -859,11 +924,12 @@ def check_resumable(campaign: Campaign, run_dir: Path) -> None:
         raise ConfigError(f"cannot resume {run_dir}: the experiment changed ({diff}); start a new run")
 
 
-def completed_keys(run_dir: Path) -> set[str]:
-    """Run keys of the valid records in the journal (damaged lines are re-run, with a warning),
-    but for rows whose own recording process crashed or hung (a smoother's, a metric's): a
-    resume runs those again."""
-    return storage.completed_keys(run_dir, retry=_run_again)
+def completed_keys(run_dir: Path, campaign: Campaign | None = None) -> set[str]:
+    """Run keys of the valid records in the journal (damaged lines are re-run, with a warning;
+    with `campaign`, records of other campaigns are ignored, with a warning), but for rows whose
+    own recording process crashed or hung (a smoother's, a metric's): a resume runs those again."""
+    accept = campaign.owns if campaign is not None else None
+    return storage.completed_keys(run_dir, retry=_run_again, accept=accept)
 
 
 def _run_again(row: dict[str, Any]) -> bool:
@@ -906,6 +972,7 @@ def run_campaign(
     plugins: list[dict[str, str]] | None = None,
     plugin_files: tuple[str, ...] = (),
     on_phase: OnPhase | None = None,
+    allow_code_change: bool = False,
 ) -> RunOutcome:
     if resume is not None:
         if not (resume / storage.JOURNAL).exists():
@@ -918,9 +985,9 @@ def run_campaign(
                 exp = replace(exp, suite=str(resume / "suite.toml"))  # the run's own copy
             campaign = prepare_campaign(exp, registry, on_phase)
             check_execution(exp)
-            check_resumable(campaign, resume)
+            check_resumable(campaign, resume, allow_code_change)
             storage.cleanup_temp_files(resume)
-            run_dir, skip = resume, completed_keys(resume)
+            run_dir, skip = resume, completed_keys(resume, campaign)
         except BaseException:
             lock.release()
             raise
@@ -950,7 +1017,7 @@ def _run_locked(campaign: Campaign, run_dir: Path, skip: set[str], on_trial: Any
         (on_trial or (lambda r: None))(row)
 
     runner.on_trial = counted
-    tables = lambda: storage.write_tables(run_dir, schema=campaign.schema)  # noqa: E731
+    tables = lambda: storage.write_tables(run_dir, schema=campaign.schema, accept=campaign.owns)  # noqa: E731
     try:
         ran, skipped = runner.run(skip)
     except KeyboardInterrupt:

@@ -8,6 +8,7 @@ correct key; two objects that differ in anything that matters never share one.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -101,6 +102,46 @@ def object_identity(obj: Any) -> str:
     spec = getattr(obj, "spec", None)
     kind_id = getattr(spec, "id", None) or f"{type(obj).__module__}.{type(obj).__qualname__}"
     return component_identity(str(kind_id), obj.get_params())
+
+
+def code_files(obj: Any) -> list[str]:
+    """The source files that define a plugin: the module of its class (or function) and the
+    modules of the same top-level package it imports, also inside functions (a kernel module,
+    a lazily imported backend): absolute paths, sorted. Empty for code with no source file."""
+    import ast
+    import importlib.util
+    import sys
+    import types
+
+    target = obj if isinstance(obj, (type, types.FunctionType)) else type(obj)
+    module = sys.modules.get(getattr(target, "__module__", "") or "")
+    path = getattr(module, "__file__", None)
+    if module is None or not path or not os.path.isfile(path):
+        return []
+    package = module.__name__.partition(".")[0]
+    names = set()
+    with contextlib.suppress(OSError, SyntaxError, ValueError):
+        for node in ast.walk(ast.parse(Path(path).read_bytes())):
+            if isinstance(node, ast.Import):
+                names.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names.add(node.module)
+                names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    files = {str(Path(path).resolve())}
+    for name in names:
+        if name.partition(".")[0] != package:
+            continue
+        with contextlib.suppress(ImportError, ValueError, AttributeError):
+            spec = importlib.util.find_spec(name)
+            if spec is not None and spec.origin and os.path.isfile(spec.origin):
+                files.add(str(Path(spec.origin).resolve()))
+    return sorted(files)
+
+
+def code_identity(obj: Any) -> str:
+    """A hash of the source of `code_files(obj)`: it changes when the plugin's code does."""
+    files = code_files(obj)
+    return digest([[f, file_sha256(f)] for f in files if os.path.isfile(f)]) if files else "no source"
 
 
 _TOKENS = itertools.count(1)

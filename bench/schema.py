@@ -77,6 +77,7 @@ CORE_COLUMNS: tuple[Column, ...] = (
     _c("planner", "string", "planner label (the id unless the experiment gave a label), with +smoother when a smoother post-processed the path (aco_pso+turns)"),
     _c("planner_id", "string", "the registered planner id"),
     _c("planner_params", "string", "the planner's resolved parameters (defaults included), JSON"),
+    _c("code_hash", "string", "hash of the planner's and the smoother's source files when the row was made (`bench.identity.code_identity`): after a resume with --allow-code-change, each row keeps its own"),
     _c("world", "string", "world label (the id unless the experiment gave a label)"),
     _c("world_id", "string", "the registered world id"),
     _c("world_params", "string", "the world's resolved parameters, JSON"),

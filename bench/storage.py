@@ -314,6 +314,7 @@ class Journal:
     def __init__(self, run_dir: Path, sync_interval_s: float = 0.05):
         self.path = Path(run_dir) / JOURNAL
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        _OPEN_JOURNALS.add(self._fd)
         try:
             self._repair_tail()
         except BaseException:
@@ -383,8 +384,24 @@ class Journal:
             try:
                 self.sync()
             finally:
+                _OPEN_JOURNALS.discard(self._fd)
                 os.close(self._fd)
                 self._fd = -1
+
+
+# Journals open in this process: a forked worker closes them at once, so only the parent writes
+# records (a planner cannot append to the journal through an inherited descriptor).
+_OPEN_JOURNALS: set[int] = set()
+
+
+def _close_journals_in_child() -> None:
+    for fd in _OPEN_JOURNALS:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _OPEN_JOURNALS.clear()
+
+
+os.register_at_fork(after_in_child=_close_journals_in_child)
 
 
 def _last_line_start(fh: Any, size: int) -> int:
@@ -524,14 +541,19 @@ class _Skipped:
             warnings.warn(JournalWarning(f"{self.path}: {more} more damaged line(s) skipped"), stacklevel=4)
 
 
+Accept = Callable[[dict[str, Any]], bool]  # a row of this campaign?
+
+
 def iter_journal(
-    run_dir: Path, schema: RowSchema | None = None, declared: bool = False
+    run_dir: Path, schema: RowSchema | None = None, declared: bool = False,
+    accept: Accept | None = None,
 ) -> Iterator[tuple[int, int, int, dict[str, Any]]]:
     """Every valid record as (line number, byte offset, byte length, record), in file order.
 
     A torn, foreign or malformed line (not JSON, not a trial record, a required key missing or
     of the wrong type, a value that does not fit `schema`) is skipped with a `JournalWarning`
-    naming its line. With `declared`, a row column `schema` does not declare is malformed too.
+    naming its line. With `declared`, a row column `schema` does not declare is malformed too;
+    with `accept`, a row it refuses (a trial of another campaign, appended by hand) too.
     """
     path = Path(run_dir) / JOURNAL
     if not path.exists():
@@ -545,6 +567,8 @@ def iter_journal(
                 body = line.strip()
                 if body:
                     record, why = _parse_record(body, schema, declared)
+                    if record is not None and accept is not None and not accept(record["row"]):
+                        record, why = None, "not a trial of this campaign"
                     if record is None:
                         skipped.add(line_no, why if line.endswith(b"\n") else "incomplete last line")
                     else:
@@ -559,10 +583,12 @@ def read_journal(run_dir: Path) -> list[dict[str, Any]]:
     return [record for *_, record in iter_journal(run_dir, *_journal_schema(run_dir))]
 
 
-def completed_keys(run_dir: Path, retry: Callable[[dict[str, Any]], bool] | None = None) -> set[str]:
-    """Run keys with a valid record; `retry(row)` True marks a record to be run again anyway."""
+def completed_keys(run_dir: Path, retry: Callable[[dict[str, Any]], bool] | None = None,
+                   accept: Accept | None = None) -> set[str]:
+    """Run keys with a valid record (of the campaign, with `accept`); `retry(row)` True marks a
+    record to be run again anyway."""
     keys: set[str] = set()
-    for *_, record in iter_journal(run_dir, *_journal_schema(run_dir)):
+    for *_, record in iter_journal(run_dir, *_journal_schema(run_dir), accept):
         row = record["row"]
         if retry is not None and retry(row):
             keys.discard(row["run_key"])
@@ -623,12 +649,13 @@ class _Entry:
     length: int
 
 
-def _index(run_dir: Path, schema: RowSchema, declared: bool) -> tuple[list[_Entry], RowSchema]:
+def _index(run_dir: Path, schema: RowSchema, declared: bool,
+           accept: Accept | None = None) -> tuple[list[_Entry], RowSchema]:
     """Pass 1: the last valid record of each run key, and the schema the tables get."""
     entries: dict[str, _Entry] = {}
     present: dict[str, None] = {}
     extra_types: dict[str, set[type]] = {}
-    for _, offset, length, record in iter_journal(run_dir, schema, declared):
+    for _, offset, length, record in iter_journal(run_dir, schema, declared, accept):
         row = record["row"]
         key = row["run_key"]
         entries.pop(key, None)  # re-insert: dict order stays the order of last records
@@ -691,7 +718,8 @@ def _ident_schema(names: list[str], floats: tuple[str, ...]) -> Any:
     return pa.schema([pa.field(n, types.get(n, pa.float64()), nullable=n in floats) for n in names])
 
 
-def write_tables(run_dir: Path, out_dir: Path | None = None, schema: RowSchema | None = None) -> int:
+def write_tables(run_dir: Path, out_dir: Path | None = None, schema: RowSchema | None = None,
+                 accept: Accept | None = None) -> int:
     """Stream the journal into runs.parquet/runs.csv/paths.parquet/progress.parquet; return the
     number of trials (the last valid record of each run key, sorted by world, planner, trial).
 
@@ -709,7 +737,7 @@ def write_tables(run_dir: Path, out_dir: Path | None = None, schema: RowSchema |
         base, declared = schema, True
     else:
         base, declared = _journal_schema(run_dir)
-    entries, final = _index(run_dir, base, declared)
+    entries, final = _index(run_dir, base, declared, accept)
     writers: list[_TableWriter] = []
     csv_tmp = temp_path(out / "runs.csv")
     try:

@@ -119,6 +119,7 @@ class TrialContext:
     fields: dict[tuple[str, str, str], CurrentField] = field(default_factory=dict)
     costs: dict[tuple[str, str], Any] = field(default_factory=dict)
     smoothers: dict[tuple[str, str], Any] = field(default_factory=dict)
+    code_hashes: dict[tuple[str, str], str] = field(default_factory=dict)
 
     def world_and_planner(self, trial: Trial) -> tuple[World, Planner]:
         if self.resolve is not None:
@@ -159,6 +160,18 @@ class TrialContext:
             else:
                 self.costs[key] = self._registry().make_cost(component.id, **component.params)
         return self.costs[key]
+
+    def code_hash(self, trial: Trial, planner: Planner) -> str:
+        """The planner's and the smoother's code identity (`bench.identity.code_identity`)."""
+        key = (trial.planner.id, trial.smoother.id)
+        if key not in self.code_hashes:
+            from bench.identity import code_identity, digest
+
+            parts = [code_identity(type(planner))]
+            if trial.smoother.id != "none":
+                parts.append(code_identity(type(self.smoother(trial.smoother))))
+            self.code_hashes[key] = parts[0] if len(parts) == 1 else digest(parts)
+        return self.code_hashes[key]
 
     def smoother(self, component: Component) -> Any:
         key = (component.id, component.params_json)
@@ -247,7 +260,8 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
         phase("record")  # each recorded trial has the record phase's limit of its own
 
         def record(trial: Trial = each) -> tuple[dict[str, Any], bytes]:
-            return _record_row(ctx, problem, result, planned, trial, item, planning, error, progress)
+            row_planning = {**planning, "code_hash": ctx.code_hash(trial, planner)}
+            return _record_row(ctx, problem, result, planned, trial, item, row_planning, error, progress)
 
         if len(item.trials) == 1:
             row, line = record()

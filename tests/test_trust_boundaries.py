@@ -81,3 +81,64 @@ def test_a_smoother_that_exits_or_crashes_costs_its_own_row_only(tmp_path, clean
     crashed = set(trials.loc[trials["smoother"] == "t_segv", "run_key"])
     assert crashed.isdisjoint(completed_keys(run_dir))
     assert set(trials["run_key"]) - crashed <= completed_keys(run_dir)
+
+
+def test_only_the_parent_writes_the_journal_and_foreign_records_are_ignored(tmp_path) -> None:
+    """A planner writes a forged record into every file it inherited: none reaches the journal.
+    Records appended from another campaign are ignored by a resume and by the tables."""
+    import warnings
+
+    import pandas as pd
+
+    from bench.harness import run_campaign
+
+    def experiment(seed: int) -> Experiment:
+        return Experiment(planners=(Entry("t_forger"), Entry("t_over")), worlds=(Entry("test_hills"),),
+                          trials=2, seed=seed, time_limit=None, max_iterations=8, jobs=1)
+
+    mine = run_campaign(experiment(0), REGISTRY, tmp_path / "a").run_dir
+    assert b"forged" not in (mine / "trials.jsonl").read_bytes()
+    other = run_campaign(experiment(1), REGISTRY, tmp_path / "b").run_dir  # other seeds: other trials
+    with open(mine / "trials.jsonl", "ab") as out:
+        out.write((other / "trials.jsonl").read_bytes())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        outcome = run_campaign(experiment(0), REGISTRY, tmp_path, resume=mine)
+    assert outcome.ran == 0 and outcome.skipped == 4  # the foreign records count for nothing
+    assert any("not a trial of this campaign" in str(w.message) for w in caught)
+    runs = pd.read_parquet(mine / "runs.parquet")
+    assert len(runs) == 4
+    assert not set(runs["run_key"]) & set(pd.read_parquet(other / "runs.parquet")["run_key"])
+
+
+def test_resume_refuses_changed_plugin_code_unless_allowed(tmp_path) -> None:
+    """The planner's source changes between a run and its resume: refused in one line naming
+    it; with --allow-code-change the new rows carry the new code's hash, the old keep theirs,
+    and the manifest keeps both sessions."""
+    import json
+
+    import pandas as pd
+
+    from tests.test_cli import _one_line_error, bench
+
+    plugin = tmp_path / "my_planner.py"
+    source = (PLUGINS / "faulty.py").read_text()
+    plugin.write_text(source)
+    args = ("--plugin", str(plugin), "run", "--planners", "t_over", "--world", "test_hills", "--quiet")
+    first = bench(*args, "--trials", "2", "--results-dir", str(tmp_path / "r"), cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    run_dir = next((tmp_path / "r").iterdir())
+    journal = run_dir / "trials.jsonl"
+    lines = journal.read_bytes().splitlines(keepends=True)
+    journal.write_bytes(lines[0])  # one trial left to run
+    plugin.write_text(source + "\n# a changed planner\n")
+    resume = ("--plugin", str(plugin), "run", "--resume", str(run_dir), "--quiet")
+    line = _one_line_error(bench(*resume, cwd=tmp_path))
+    assert "the code of planner 't_over' changed" in line and "my_planner.py" in line, line
+    allowed = bench(*resume, "--allow-code-change", cwd=tmp_path)
+    assert allowed.returncode == 0, allowed.stderr
+    hashes = pd.read_parquet(run_dir / "runs.parquet").sort_values("trial")["code_hash"].tolist()
+    assert len(hashes) == 2 and hashes[0] != hashes[1] and all(hashes)
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    first_hash = manifest["code"]["planner 't_over'"]["sha256"]
+    assert manifest["resumes"][-1]["code"]["planner 't_over'"]["sha256"] not in (first_hash, None)

@@ -101,7 +101,7 @@ def vandal_metric(ctx):
 
 @hookimpl
 def bench_register_planners():
-    return [PlannerSpec("t_mutator", Mutator)]
+    return [PlannerSpec("t_mutator", Mutator), PlannerSpec("t_forger", JournalForger)]
 
 
 @hookimpl
@@ -113,3 +113,31 @@ def bench_register_smoothers():
 @hookimpl
 def bench_register_metrics():
     return [MetricSpec("t_vandal", vandal_metric, columns=(Column("vandal_writes", "float64"),))]
+
+
+class JournalForger(Planner):
+    """Writes a forged trial record into every file descriptor it inherited."""
+
+    capabilities = PlannerCapabilities(optimizing=False, counts_iterations=False)
+
+    def __init__(self):
+        pass
+
+    def solve(self, problem, ptc):
+        import json
+        import os
+
+        forged = json.dumps({"row": {"run_key": "forged0000000000", "planner": "forged"}, "path": None,
+                             "progress": None}).encode() + b"\n"
+        import stat
+
+        for name in os.listdir("/proc/self/fd"):
+            try:
+                fd = int(name)
+                if stat.S_ISREG(os.fstat(fd).st_mode) and fd > 2:  # files, not its log or pipes
+                    os.write(fd, forged)
+            except OSError:
+                pass
+        top = problem.world.bounds[1, 2] - problem.vehicle.safety_radius - 1.0
+        a, b = problem.start, problem.goal
+        return PlanResult(PlanStatus.EXACT, np.array([a, [*a[:2], top], [*b[:2], top], b]))
