@@ -10,9 +10,14 @@ from importlib import import_module
 from typing import Any
 
 __version__ = "0.1.0"
+# The plugin API's version, "MAJOR.MINOR": a new minor only adds (hooks, spec fields, objects), a
+# new major changes or removes something plugins relied on. docs/plugin_hooks.md has the
+# changelog; a plugin declares the version it was written for as SEABENCH_PLUGIN_API = "2.4".
+PLUGIN_API = "2.4"
 
 _LAZY = {
     "BenchError": "bench.errors",
+    "PluginAPIWarning": "bench.errors",
     "UsageError": "bench.errors",
     "CostModel": "bench.cost",
     "PathCost": "bench.cost",
@@ -56,7 +61,7 @@ _LAZY = {
     "WorldFactory": "bench.world",
 }
 
-__all__ = sorted(_LAZY)
+__all__ = sorted([*_LAZY, "PLUGIN_API"])
 
 
 def __getattr__(name: str) -> Any:

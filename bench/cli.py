@@ -393,7 +393,8 @@ def _params_text(cls: type, overrides: dict[str, Any]) -> str:
 
 @app.command("list")
 def list_cmd() -> None:
-    """Show every planner, world and metric with its source plugin and parameters."""
+    """Show every planner, world and metric with its source plugin and parameters, then the
+    current fields, costs and smoothers."""
     registry, _, _ = _registry()
     for kind, specs in (("Planners", registry.planners), ("Worlds", registry.worlds)):
         table = Table(title=kind, title_justify="left", show_lines=False)
@@ -414,19 +415,33 @@ def list_cmd() -> None:
     for mid, spec in sorted(registry.metrics.items()):
         table.add_row(mid, registry.sources[("metric", mid)], spec.description, ", ".join(c.name for c in spec.columns))
     out.print(table)
+    table = Table(title="Currents, costs and smoothers", title_justify="left")
+    for col in ("kind", "id", "source", "description"):
+        table.add_column(col, style="bold cyan" if col == "id" else None)
+    for kind, specs in (("currents", registry.currents), ("cost", registry.costs), ("smoother", registry.smoothers)):
+        for sid, spec in sorted(specs.items()):  # not loaded: their modules may be heavy (xarray)
+            table.add_row(kind, sid, registry.sources[(kind, sid)], spec.description)
+    out.print(table)
 
 
 @app.command()
 def plugins() -> None:
-    """Show every loaded plugin, its distribution and the hooks it implements."""
+    """Show every loaded plugin, its distribution, the plugin API it declares and its hooks."""
+    from bench import PLUGIN_API
+    from bench.plugin_api import declared_api
+    from bench.plugins import DEFAULT_PLUGINS
+
     _, dists, pm = _registry()
     versions = {d["plugin"]: f"{d['dist']} {d['version']}" for d in dists}
-    table = Table(title="Plugins", title_justify="left")
-    for col in ("plugin", "distribution", "hooks"):
+    table = Table(title=f"Plugins (this seabench provides plugin API {PLUGIN_API})", title_justify="left")
+    for col in ("plugin", "distribution", "plugin API", "hooks"):
         table.add_column(col)
     for name, plugin in pm.list_name_plugin():
         hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or [])
-        table.add_row(name, versions.get(name, "built-in"), ", ".join(hooks))
+        built_in = name in DEFAULT_PLUGINS
+        api = declared_api(plugin) or (PLUGIN_API if built_in else "undeclared")
+        source = versions.get(name) or ("built-in" if built_in else "file " + str(getattr(plugin, "__file__", "")))
+        table.add_row(name, source, api, ", ".join(hooks))
     out.print(table)
 
 

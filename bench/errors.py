@@ -90,3 +90,11 @@ class RegistrationError(BenchError):
 
 class PluginError(UsageError):
     """A plugin that cannot be imported or loaded."""
+
+
+class PluginAPIWarning(DeprecationWarning):
+    """A plugin uses an earlier form of the plugin API that is still read (string metric columns,
+    a hook returning None) or declares a newer minor version than this seabench provides.
+
+    A `DeprecationWarning`, so a plugin's own test suite can turn it into an error; Python hides
+    those by default outside `__main__`, so `bench.plugins` shows this category explicitly."""

@@ -2,6 +2,8 @@
 
 Built-in planners, worlds, metrics, currents, costs and smoothers are registered through exactly
 these hooks, like any third-party plugin. Hooks return declarations (specs), never built objects.
+The API's version is `bench.PLUGIN_API`; `versionadded` below gives the plugin API version of
+each hook (docs/plugin_hooks.md, "Versions").
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ def bench_register_planners() -> list[PlannerSpec]:
 
     Called once per plugin-manager session; results of all plugins are merged.
 
-    .. versionadded:: 0.1
+    .. versionadded:: 1.0
     """
 
 
@@ -36,7 +38,7 @@ def bench_register_worlds() -> list[WorldSpec]:
 
     :return: a list of `WorldSpec`; each id must be unique across all plugins.
 
-    .. versionadded:: 0.1
+    .. versionadded:: 1.0
     """
 
 
@@ -45,9 +47,11 @@ def bench_register_metrics() -> list[MetricSpec]:
     """Declare per-trial metrics, computed by the harness after every trial.
 
     :return: a list of `MetricSpec` whose function takes a `bench.metrics.MetricContext` and
-        returns a dict of column name to value.
+        returns a dict of column name to value; `columns` declares each as a
+        `bench.schema.Column`.
 
-    .. versionadded:: 0.1
+    .. versionadded:: 1.0
+    .. versionchanged:: 2.0 columns are `bench.schema.Column` (plain names are read as float64).
     """
 
 
@@ -67,7 +71,7 @@ def bench_register_currents() -> list[CurrentSpec]:
     (`none`, `uniform`, `shear`, `double_gyre`, `eddy`, `tidal`, `file`) come from the `currents`
     package through this hook.
 
-    .. versionadded:: 0.2
+    .. versionadded:: 2.1
     """
 
 
@@ -84,7 +88,7 @@ def bench_register_costs() -> list[CostSpec]:
     Called once per plugin-manager session. The built-ins (`length`, `time`, `energy`) come from
     `bench.cost` through this hook.
 
-    .. versionadded:: 0.2
+    .. versionadded:: 2.1
     """
 
 
@@ -108,5 +112,5 @@ def bench_register_smoothers() -> list[SmootherSpec]:
     Called once per plugin-manager session; results of all plugins are merged. The built-ins
     (`none`, `shortcut`, `bspline`, `turns`) are registered by the `smoothers` package.
 
-    .. versionadded:: 0.2
+    .. versionadded:: 2.2
     """

@@ -7,15 +7,21 @@ import importlib.util
 import math
 import os
 import sys
+import warnings
 from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import pluggy
 
-from bench import hookspecs
-from bench.errors import PluginError, RegistrationError
-from bench.registry import Registry
+from bench import PLUGIN_API, hookspecs
+from bench.errors import PluginAPIWarning, PluginError
+from bench.plugin_api import check_declared_api, declared_api
+from bench.registry import HOOKS, Registry
+
+# Python hides DeprecationWarnings outside __main__; these are for whoever runs the plugin
+warnings.filterwarnings("default", category=PluginAPIWarning)
 
 ENTRY_POINT_GROUP = "seabench"
 PLUGINS_ENV = "BENCH_PLUGINS"  # os.pathsep-separated list of plugin .py files
@@ -56,20 +62,83 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
     env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
     if probe:
         probe_third_party(pm, [*env_files, *plugin_files])
-    if not os.environ.get(DISABLE_AUTOLOAD_ENV):
-        try:
-            pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
-        except KeyboardInterrupt:
-            raise
-        except BaseException as exc:  # a broken third-party package: one line, not a dead bench
-            raise PluginError(f"loading entry-point plugins failed: {type(exc).__name__}: {exc}") from None
+    _load_entry_points(pm)
     for path in [*env_files, *plugin_files]:
         module = load_plugin_file(path)
         if pm.is_registered(module) or pm.has_plugin(module.__name__):
             continue
-        pm.register(module, module.__name__)
-    pm.check_pending()
+        label = Path(path).name
+        check_declared_api(module, label)
+        try:
+            pm.register(module, module.__name__)
+        except pluggy.PluginValidationError as exc:
+            raise PluginError(f"plugin {label!r}: {_validation_line(exc)}") from None
+    _check_hooks(pm)
     return pm
+
+
+def _oneline(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _validation_line(exc: pluggy.PluginValidationError) -> str:
+    """pluggy's three-line complaint about a hook implementation, as one line."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if len(lines) >= 3 and lines[1].startswith("hookimpl definition: "):
+        return f"hook implementation {lines[1].removeprefix('hookimpl definition: ')}: {' '.join(lines[2:])}"
+    return _oneline(exc)
+
+
+def _entry_point_label(ep: Any) -> str:
+    dist = getattr(ep, "dist", None)
+    return f"{dist.metadata['name']} {dist.version}" if dist is not None else f"entry point {ep.name}"
+
+
+def _load_entry_points(pm: pluggy.PluginManager) -> None:
+    """Register the `seabench` entry points of installed packages: each is imported and its
+    declared API checked first, so a failure is one line naming that package."""
+    labels: dict[int, str] = {}
+    for ep in _third_party_entry_points():
+        if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
+            continue
+        label = _entry_point_label(ep)
+        try:
+            plugin = ep.load()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a broken third-party package: one line, not a dead bench
+            raise PluginError(f"plugin {label!r} (entry point {ep.value}) failed to import: "
+                              f"{type(exc).__name__}: {_oneline(exc)}") from None
+        check_declared_api(plugin, label)
+        labels[id(plugin)] = label
+    if not labels:
+        return
+    try:  # pluggy's own loop (the modules are imported now): it records the distributions
+        pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+    except KeyboardInterrupt:
+        raise
+    except pluggy.PluginValidationError as exc:
+        label = labels.get(id(exc.plugin), "an entry-point plugin")
+        raise PluginError(f"plugin {label!r}: {_validation_line(exc)}") from None
+    except BaseException as exc:
+        raise PluginError(f"loading entry-point plugins failed: {type(exc).__name__}: {_oneline(exc)}") from None
+
+
+def _check_hooks(pm: pluggy.PluginManager) -> None:
+    """pluggy's `check_pending` in one line: a hook implementation that no hookspec declares
+    (a typo, or a hook from a newer plugin API) names the plugin and the hook."""
+    for name, caller in vars(pm.hook).items():
+        if name.startswith("_") or caller.has_spec():
+            continue
+        for impl in caller.get_hookimpls():
+            if impl.optionalhook:
+                continue
+            label = plugin_label(pm, impl.plugin)
+            declared = declared_api(impl.plugin)
+            newer = f"; it declares plugin API {declared}" if declared else ""
+            known = ", ".join(sorted(h for h in vars(pm.hook) if getattr(pm.hook, h).has_spec()))
+            raise PluginError(f"plugin {label!r} implements {name}, which is not a hook of seabench's "
+                              f"plugin API {PLUGIN_API}{newer} (the hooks: {known})")
 
 
 PROBE_TIMEOUT_ENV = "BENCH_PLUGIN_PROBE_TIMEOUT_S"
@@ -150,8 +219,11 @@ def probe_third_party(pm: pluggy.PluginManager, plugin_files: list) -> None:
                               "while importing or registering")
 
 
+_FILE_PREFIX = "bench_plugin_"
+
+
 def _module_name(file: Path) -> str:
-    return f"bench_plugin_{file.stem}"
+    return f"{_FILE_PREFIX}{file.stem}"
 
 
 def load_plugin_file(path: str | os.PathLike) -> ModuleType:
@@ -177,34 +249,35 @@ def load_plugin_file(path: str | os.PathLike) -> ModuleType:
     return module
 
 
+def plugin_label(pm: pluggy.PluginManager, plugin: object) -> str:
+    """How messages and `bench list` name a plugin: its distribution and version, a plugin file's
+    name, or the module name of a built-in."""
+    for each, dist in pm.list_plugin_distributions():
+        if each is plugin:
+            return f"{dist.metadata['name']} {dist.version}"
+    name = pm.get_name(plugin) or repr(plugin)
+    file = getattr(plugin, "__file__", None)
+    if name.startswith(_FILE_PREFIX) and file:
+        return Path(file).name
+    return name
+
+
 def build_registry(pm: pluggy.PluginManager) -> Registry:
-    """Collect every plugin's declarations; a duplicate id is a `RegistrationError`."""
+    """Collect every plugin's declarations, each checked (`Registry.add`); a malformed
+    declaration or a duplicate id is one `RegistrationError` line naming the plugin."""
     registry = Registry()
-    dists = {id(plugin): f"{dist.metadata['name']} {dist.version}" for plugin, dist in pm.list_plugin_distributions()}
-    hooks = (
-        ("bench_register_planners", "planners"),
-        ("bench_register_worlds", "worlds"),
-        ("bench_register_metrics", "metrics"),
-        ("bench_register_currents", "currents"),
-        ("bench_register_costs", "costs"),
-        ("bench_register_smoothers", "smoothers"),
-    )
-    for hook_name, _ in hooks:
+    labels = {id(plugin): plugin_label(pm, plugin) for _, plugin in pm.list_name_plugin()}
+    for hook_name in HOOKS:
         caller = getattr(pm.hook, hook_name)
         for impl in reversed(caller.get_hookimpls()):  # registration order
-            source = dists.get(id(impl.plugin)) or pm.get_name(impl.plugin) or repr(impl.plugin)
+            source = labels.get(id(impl.plugin)) or plugin_label(pm, impl.plugin)
             try:
                 specs = impl.function()
             except KeyboardInterrupt:
                 raise
             except BaseException as exc:
-                raise PluginError(f"plugin {source!r} failed in {hook_name}: {type(exc).__name__}: {exc}") from None
-            if specs is None:
-                continue
-            if not isinstance(specs, (list, tuple)):
-                raise RegistrationError(f"plugin {source!r}: {hook_name} must return a list")
-            for spec in specs:
-                registry.add(spec, source)
+                raise PluginError(f"plugin {source!r} failed in {hook_name}: {type(exc).__name__}: {_oneline(exc)}") from None
+            registry.add_declarations(hook_name, specs, source)
     return registry
 
 
@@ -213,7 +286,9 @@ def load_registry(plugin_files: Iterable[str | os.PathLike] = ()) -> Registry:
 
 
 def plugin_distributions(pm: pluggy.PluginManager) -> list[dict[str, str]]:
+    """The installed plugin packages, with the plugin API each declares ("" when none)."""
     return [
-        {"plugin": pm.get_name(plugin) or "", "dist": dist.metadata["name"], "version": dist.version}
+        {"plugin": pm.get_name(plugin) or "", "dist": dist.metadata["name"], "version": dist.version,
+         "api": declared_api(plugin)}
         for plugin, dist in pm.list_plugin_distributions()
     ]

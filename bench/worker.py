@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from bench.flyability import FlyabilityReport
     from bench.planner import Planner
     from bench.registry import MetricSpec, Registry
+    from bench.termination import TerminationCondition
     from bench.world import World
 
 MAX_WAYPOINTS = 250_000  # a longer path is an invalid result: it would flood the journal
@@ -220,7 +221,7 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
         world_prepare_time_s=world.ledger.charge(prepared.uses | solve_uses),
         prepare_checks=prepared.checks + world.ledger.charge_checks(prepared.uses | solve_uses),
         compile_time_s=_stat(result, "compile_time_s"),
-        iterations=float(ptc.iterations) if planner.capabilities.counts_iterations else math.nan,
+        iterations=_iterations(planner, ptc, result),
         point_checks=effort["point_checks"],
         segment_checks=effort["segment_checks"],
         swept_length_m=effort["swept_length_m"],
@@ -529,6 +530,15 @@ def _progress_array(progress: Any) -> tuple[np.ndarray | None, str]:
 def _stat(result: PlanResult, name: str) -> float:
     value = result.stats.get(name) if isinstance(result.stats, dict) else None
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+
+
+def _iterations(planner: Planner, ptc: TerminationCondition, result: PlanResult) -> float:
+    """The iterations the planner counted with `ptc.iteration()`; a planner that counted none but
+    reports `stats["iterations"]` (plugin API 1.x, before `ptc.iteration()`) gives that number."""
+    if not planner.capabilities.counts_iterations:
+        return math.nan
+    reported = _stat(result, "iterations")
+    return reported if ptc.iterations == 0 and math.isfinite(reported) else float(ptc.iterations)
 
 
 # -- rows and records ------------------------------------------------------------------------------

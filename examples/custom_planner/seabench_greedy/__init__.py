@@ -1,12 +1,13 @@
 """A third-party planner plugin: greedy descent along the paper's lattice.
 
 From each plane it steps to the allowed node of the next plane that is closest to the goal. It
-shows the whole plugin contract: a `Planner` subclass whose constructor keywords are its
-parameters, a `solve(problem, ptc)` that polls `ptc()`, counts its iterations with
-`ptc.iteration()` and returns a `PlanResult`, and one registration hook. The lattice graph comes
-from seabench's public lattice API (`bench.lattice_problem`), so the window is derived and
-clipped exactly as for the built-in lattice planners and only edges on some start-to-goal path
-are offered.
+shows the whole plugin contract: the plugin API it is written for (`SEABENCH_PLUGIN_API`), a
+`Planner` subclass whose constructor keywords are its parameters, a `solve(problem, ptc)` that
+polls `ptc()`, counts its iterations with `ptc.iteration()` and the lattice table's answers with
+`LatticeProblem.count_examined`, and returns a `PlanResult`, and one registration hook. The
+lattice graph comes from seabench's public lattice API (`bench.lattice_problem`), so the window
+is derived and clipped exactly as for the built-in lattice planners and only edges on some
+start-to-goal path are offered.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import numpy as np
 
 from bench import Planner, PlannerCapabilities, PlannerSpec, PlanResult, PlanStatus, hookimpl
 from bench.lattice_problem import EndpointError, get_lattice_problem, resolve_window
+
+SEABENCH_PLUGIN_API = "2.4"  # the seabench plugin API this plugin is written for
 
 
 class GreedyLattice(Planner):
@@ -44,7 +47,10 @@ class GreedyLattice(Planner):
             j, k = int(cj[best]), int(ck[best])
             jk.append((j, k))
             ptc.iteration()
-        path = lp.metres(np.array(jk))
+        nodes = np.array(jk)
+        # the edge table answered the collision queries of every scanned window: count them
+        lp.count_examined(problem.effort, np.arange(lp.n_steps), nodes[:-1, 0], nodes[:-1, 1], "none")
+        path = lp.metres(nodes)
         return PlanResult(PlanStatus.EXACT, path, problem.cost.path_cost(path))
 
 
