@@ -245,7 +245,7 @@ def load_plugin_file(path: str | os.PathLike) -> ModuleType:
         raise
     except BaseException as exc:  # SystemExit too: a plugin must not end bench silently
         del sys.modules[name]
-        raise PluginError(f"plugin file {file} failed to import: {type(exc).__name__}: {exc}") from None
+        raise PluginError(f"plugin file {file} failed to import: {type(exc).__name__}: {_oneline(exc)}") from None
     return module
 
 

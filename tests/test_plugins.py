@@ -72,7 +72,7 @@ def test_entry_point_plugin_package_installs_and_runs(tmp_path):
     listed = subprocess.run([sys.executable, "-m", "bench.cli", "list"], capture_output=True,
                             text=True, env={**env, "COLUMNS": "250"}, timeout=120)
     assert listed.returncode == 0, listed.stderr
-    assert "greedy" in listed.stdout and "seabench-greedy 0.1.0" in listed.stdout
+    assert "greedy" in listed.stdout and "seabench-greedy 0.2.0" in listed.stdout
     ran = subprocess.run(
         [sys.executable, "-m", "bench.cli", "run", "--planners", "greedy,lattice_optimum", "--trials", "2", "--quiet"],
         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=240,
