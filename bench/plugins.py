@@ -89,9 +89,13 @@ def _validation_line(exc: pluggy.PluginValidationError) -> str:
     return _oneline(exc)
 
 
+def _dist_label(dist: Any) -> str:
+    return f"{dist.metadata['name']} {dist.version}"
+
+
 def _entry_point_label(ep: Any) -> str:
     dist = getattr(ep, "dist", None)
-    return f"{dist.metadata['name']} {dist.version}" if dist is not None else f"entry point {ep.name}"
+    return _dist_label(dist) if dist is not None else f"entry point {ep.name}"
 
 
 def _load_entry_points(pm: pluggy.PluginManager) -> None:
@@ -254,7 +258,7 @@ def plugin_label(pm: pluggy.PluginManager, plugin: object) -> str:
     name, or the module name of a built-in."""
     for each, dist in pm.list_plugin_distributions():
         if each is plugin:
-            return f"{dist.metadata['name']} {dist.version}"
+            return _dist_label(dist)
     name = pm.get_name(plugin) or repr(plugin)
     file = getattr(plugin, "__file__", None)
     if name.startswith(_FILE_PREFIX) and file:
@@ -270,7 +274,7 @@ def build_registry(pm: pluggy.PluginManager) -> Registry:
     for hook_name in HOOKS:
         caller = getattr(pm.hook, hook_name)
         for impl in reversed(caller.get_hookimpls()):  # registration order
-            source = labels.get(id(impl.plugin)) or plugin_label(pm, impl.plugin)
+            source = labels[id(impl.plugin)]
             try:
                 specs = impl.function()
             except KeyboardInterrupt:

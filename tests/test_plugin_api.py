@@ -268,10 +268,13 @@ RUN_TOO = {"ep_wrong_base", "world_base", "columns_tuple", "currents_base", "cos
            "single_spec", "unknown_hook", "api_3_0"}  # one per kind of spec and of fault: `bench run` too
 
 # Many CLI calls, each in a process of its own, forked from one interpreter that imported bench.cli
-# (python -m bench.cli for each would pay the interpreter and import start-up every time).
+# and the built-in plugins (python -m bench.cli for each would pay that start-up every time).
 _DRIVER = r"""
-import json, os, sys
+import importlib, json, os, sys
 import bench.cli
+from bench.plugins import DEFAULT_PLUGINS
+for name in DEFAULT_PLUGINS:
+    importlib.import_module(name)
 calls, folder = json.loads(sys.argv[1]), sys.argv[2]
 results = []
 for i, argv in enumerate(calls):
@@ -295,12 +298,12 @@ print(json.dumps(results))
 """
 
 
-def bench_many(calls: list[list[str]], cwd: Path) -> list[dict]:
+def bench_many(calls: list[list[str]], cwd: Path, env: dict | None = None) -> list[dict]:
     folder = cwd / "calls"
     folder.mkdir()
     done = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps(calls), str(folder)], cwd=cwd,
                           capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "250"})
+                          env={**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "250", **(env or {})})
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -521,7 +524,6 @@ def _package(folder: Path, name: str, source: str) -> Path:
 )
 def test_an_installed_package_that_fails_is_one_line_naming_it(tmp_path, source, needle):
     env = _install(_package(tmp_path / "src", "sb_future", source), tmp_path / "site")
-    for args in (["list"], ["run", "--planners", "aco", *TINY]):
-        proc = bench_cli(*args, cwd=tmp_path, env=env)
-        lines = stderr_lines(proc)
-        assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    for got in bench_many([["list"], ["run", "--planners", "aco", *TINY]], tmp_path, env):
+        lines = stderr_lines(got)
+        assert got["code"] == 2 and len(lines) == 1 and needle in lines[0], got["stderr"]
