@@ -14,6 +14,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -27,7 +28,7 @@ from rich.table import Table
 from bench.cli_suite import suite_app
 from bench.cli_tune import tune_command
 from bench.console import print_whole
-from bench.errors import BenchError, UsageError
+from bench.errors import BenchError, UsageError, in_context
 from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
 
 app = typer.Typer(
@@ -342,7 +343,8 @@ def print_tables(trials: Any) -> None:
         print_whole(out, s)
     errors = trials.loc[trials["error"].astype(str) != "", ["planner", "world", "trial", "status", "error"]]
     for _, e in errors.head(10).iterrows():
-        err.print(f"[yellow]{e['planner']} on {e['world']}, trial {e['trial']}: {e['status']}: {e['error']}[/yellow]")
+        line = f"{e['planner']} on {e['world']}, trial {e['trial']}: {in_context(str(e['status']), str(e['error']))}"
+        err.print(f"[yellow]{escape(line)}[/yellow]")
 
 
 def _rate(value: Any) -> str:
@@ -436,14 +438,29 @@ def world_show(
     name: Annotated[str, typer.Argument(help="World id, e.g. paper.")],
     world_param: Annotated[list[str] | None, typer.Option("--world-param", help="World parameter KEY=VALUE (repeatable).")] = None,
     export: Annotated[Path | None, typer.Option("--export", help="Write the mesh (.glb, .stl, .ply, .obj).")] = None,
-    safety_radius: Annotated[float, typer.Option("--safety-radius", help="AUV safety radius (m).")] = 100.0,
+    safety_radius: Annotated[float | None, typer.Option("--safety-radius", help="AUV safety radius (m); short for --vehicle safety_radius=R.")] = None,
+    vehicle: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle setting KEY=VALUE (repeatable), as for bench run: default endpoints leave room for it.")] = None,
 ) -> None:
     """Print a world's summary (extent, land and water, depth range, projection and its
     distortion, free lattice fraction, straight-line distance), then check its start and goal:
     the summary is printed even when they cannot be placed (exit 2 then)."""
+    from bench.experiment import vehicle_from
+    from bench.vehicle import vehicle_problems
+    from bench.world import build_world
+
+    values = parse_assignments(vehicle or [], "--vehicle")
+    if safety_radius is not None:
+        if "safety_radius" in values:
+            raise UsageError("give --safety-radius or --vehicle safety_radius=..., not both")
+        values["safety_radius"] = safety_radius
+    auv = vehicle_from(values, "--vehicle")
+    problems = vehicle_problems(auv)
+    if problems:
+        raise UsageError(problems[0])
     registry, _, _ = _registry()
     factory = registry.make_world_factory(name, **parse_assignments(world_param or [], "--world-param"))
-    world = factory.build()
+    world = build_world(factory, auv)
+    safety_radius = auv.safety_radius
     summary = world.summary(safety_radius)
     table = Table(title=f"World {name}", title_justify="left", show_header=False)
     table.add_column("key", style="bold")

@@ -22,6 +22,7 @@ from bench.errors import ConfigError
 from bench.executor import Limits, LocalExecutor, OnRecord, OnTick
 from bench.status import PlanStatus
 from bench.worker import TrialContext, TrialRecord, WorkItem, failure_record
+from bench.world import build_world
 
 if TYPE_CHECKING:
     from bench.harness import Campaign
@@ -67,7 +68,8 @@ def _context(spec: RemoteSpec) -> TrialContext:
     def resolve(trial: Any) -> tuple[Any, Any]:
         wname, pname = trial.world.name, trial.planner.name
         if wname not in ctx.worlds:
-            world = registry.make_world_factory(trial.world.id, **trial.world.params).build()
+            world = build_world(registry.make_world_factory(trial.world.id, **trial.world.params),
+                                trial.vehicle)
             ctx.worlds[wname] = world
         if pname not in ctx.planners:
             planner = registry.make_planner(trial.planner.id, **trial.planner.params)

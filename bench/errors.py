@@ -29,6 +29,34 @@ def suggest(name: str, known: Iterable[str]) -> str | None:
     return by_lower[hint[0]] if hint else None
 
 
+def in_context(context: str, message: str) -> str:
+    """`context: message`: the one place where a message gets the name of what it is about.
+
+    Nothing is said twice: a message that already starts with the context ("world 'grid':
+    ..." from a world that names itself; "approximate: ..." under the status approximate) is
+    kept as it is, and a message whose own leading "name: " the context already begins with
+    loses it ("world 'grid' parameters" + "world 'grid': x" -> "world 'grid' parameters: x").
+    Compared without regard to case or surrounding spaces.
+    """
+    head, text = " ".join(context.split()), " ".join(str(message).split())
+    if not head or not text:
+        return head or text
+    if _begins_with(text, head):
+        return text
+    own, sep, rest = text.partition(": ")
+    if sep and rest and _begins_with(head, own):
+        text = rest
+    return f"{head}: {text}"
+
+
+def _begins_with(text: str, head: str) -> bool:
+    """`text` starts with the words of `head` (any case), not with a longer word or name."""
+    if text[: len(head)].lower() != head.lower():
+        return False
+    follow = text[len(head) : len(head) + 1]
+    return not follow or not (follow.isalnum() or follow in "_'\"")
+
+
 class UnknownName(UsageError):
     """A planner, world or metric id that no plugin registered."""
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from bench import storage
 from bench.alarms import alarm
-from bench.errors import ConfigError, UnknownName, UsageError
+from bench.errors import ConfigError, UnknownName, UsageError, in_context
 from bench.executor import DiskFull, Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
 from bench.metrics import ALWAYS_RECORDED
@@ -38,8 +38,9 @@ from bench.reference import REFERENCES_FILE
 from bench.registry import MetricSpec, Registry
 from bench.schema import RowSchema, SchemaError
 from bench.trial import NO_SMOOTHER, Component, Trial, canonical_json
+from bench.vehicle import Vehicle
 from bench.worker import TrialContext, TrialRecord, WorkItem
-from bench.world import World
+from bench.world import World, build_world
 
 if TYPE_CHECKING:
     from bench.currents import CurrentField
@@ -196,7 +197,7 @@ def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_
     except UnknownName:
         raise  # "unknown planner 'x'; did you mean ...": already says what
     except UsageError as exc:
-        raise ConfigError(f"{what}: {exc}") from None
+        raise ConfigError(in_context(what, str(exc))) from None
     except KeyboardInterrupt:
         raise
     except BaseException as exc:  # a plugin's SystemExit must not end bench silently
@@ -236,17 +237,19 @@ def _make_planner(registry: Registry, entry: Entry) -> PreparedPlanner:
     return PreparedPlanner(Component(entry.id, params, label), planner)
 
 
-def _make_world(registry: Registry, entry: Entry, radius: float) -> PreparedWorld:
+def _make_world(registry: Registry, entry: Entry, vehicle: Vehicle) -> PreparedWorld:
+    """Build a world for the experiment's vehicle (passed to a `build` that takes one: its
+    default endpoints then have room for it) and check its start and goal."""
     import time
 
     label = _label(entry, "world")
     what = f"world {entry.name!r}"
     factory = guarded(what, lambda: registry.make_world_factory(entry.id, **entry.params))
     t0 = time.perf_counter()
-    world = guarded(what, factory.build)
+    world = guarded(what, lambda: build_world(factory, vehicle))
     if not isinstance(world, World):
         raise ConfigError(f"{what}: build() returned {type(world).__name__}, not a bench.World")
-    guarded(what, lambda: world.check_endpoints(radius))
+    guarded(what, lambda: world.check_endpoints(vehicle.safety_radius))
     params = guarded(f"{what} parameters", lambda: _plain_params(factory.get_params()))
     return PreparedWorld(Component(entry.id, params, label), world, time.perf_counter() - t0)
 
@@ -357,7 +360,7 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
             problems.append(str(exc))
     for entry in exp.worlds if exp.suite is None else ():
         try:
-            worlds.append(_make_world(registry, entry, exp.vehicle.safety_radius))
+            worlds.append(_make_world(registry, entry, exp.vehicle))
         except UsageError as exc:
             problems.append(str(exc))
     unknown_metrics = [m for m in (exp.metrics or ()) if m not in registry.metrics]

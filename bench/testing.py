@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.errors import UsageError
+from bench.errors import UsageError, in_context
 from bench.executor import Limits, run_items
 from bench.params import Interval, Parameterized
 from bench.planner import Planner
@@ -184,9 +184,10 @@ def check_solution(planner: Planner, world: World, budget: Budget) -> None:
     if run.status is PlanStatus.INVALID_RESULT:
         _fail(planner, "result", f"the result breaks the contract: {run.row['error']}")
     if run.status in (PlanStatus.ERROR, PlanStatus.CRASH, PlanStatus.TIMEOUT):
-        _fail(planner, "solve", f"{run.status}: {run.row['error']}")
+        _fail(planner, "solve", in_context(run.status.value, str(run.row["error"])))
     if run.status is not PlanStatus.EXACT:
-        _fail(planner, "solve", f"no exact solution on an easy world: {run.status} {run.row['error']}")
+        _fail(planner, "solve", "no exact solution on an easy world: "
+              + in_context(run.status.value, str(run.row["error"])))
     path = run.path
     if path is None:
         _fail(planner, "status", "status exact but no path")

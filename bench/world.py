@@ -21,6 +21,7 @@ import numpy as np
 
 from bench.effort import EffortCounter
 from bench.errors import WorldError
+from bench.geo import in_convention
 from bench.params import Parameterized
 from bench.terrain import Heightfield
 
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from bench.currents import CurrentFactory
     from bench.geo import GeoFrame
     from bench.lattice import Lattice
+    from bench.vehicle import Vehicle
 
 T = TypeVar("T")
 
@@ -269,30 +271,72 @@ class World:
         return out
 
     def geo_summary(self) -> dict[str, Any]:
-        """Projection, lon/lat extent and the projection's largest scale error over the grid."""
+        """Projection, lon/lat extent and the projection's largest scale error over the grid.
+
+        All three are taken on the world's outer edge: with no pole inside (`bench.geo` refuses
+        grids that reach one) the extremes of longitude and latitude lie on it, and so does the
+        point farthest from the centre, where the azimuthal projection's scale error is largest.
+        `lon_range` is [west, east] in the data's longitude convention (`lon_convention`); west >
+        east means it crosses the antimeridian (or, in 0..360, the prime meridian).
+        """
         if self.geo is None:
             return {}
         hf = self.heightfield
-        gx, gy = np.meshgrid(hf.x, hf.y)
-        lon, lat = self.geo.to_lonlat(gx, gy)
+        ex = np.concatenate([hf.x, hf.x, np.full(len(hf.y), hf.x[0]), np.full(len(hf.y), hf.x[-1])])
+        ey = np.concatenate([np.full(len(hf.x), hf.y[0]), np.full(len(hf.x), hf.y[-1]), hf.y, hf.y])
+        lon, lat = self.geo.to_lonlat(ex, ey)
         out = {
             "projection": self.geo.description,
-            "lon_range": [float(lon.min()), float(lon.max())],
+            "lon_convention": self.geo.convention,
+            "lon_range": self.geo.lon_range(lon),
             "lat_range": [float(lat.min()), float(lat.max())],
-            "max_scale_error": self.geo.scale_error(lon, lat),
+            "max_scale_error_pct": 100.0 * self.geo.scale_error(lon, lat),
         }
         if self.endpoint_problem == "":
             for label, point in (("start", self.start), ("goal", self.goal)):
                 plon, plat = self.geo.to_lonlat(point[0], point[1])
+                plon = in_convention(plon, self.geo.lon_west)
                 out[f"{label}_geo"] = [float(plon), float(plat), self.depth_below_surface(point[2])]
         return out
 
 
 class WorldFactory(Parameterized):
-    """Base class of world plugins: parameters in `__init__`, terrain built in `build()`."""
+    """Base class of world plugins: parameters in `__init__`, terrain built in `build()`.
+
+    A subclass's `build` may take the experiment's vehicle, `build(self, vehicle=None)` (a
+    parameter named `vehicle`): `build_world` then passes it, so the default endpoints can leave
+    room for that vehicle (its safety radius, minimum altitude and depth band). A `build(self)`
+    without it keeps working.
+    """
 
     def build(self) -> World:
         raise NotImplementedError
+
+
+class ClearProblemWarning(UserWarning):
+    """A world's default problem is trivial: the straight line from start to goal is free."""
+
+
+def takes_vehicle(factory: WorldFactory) -> bool:
+    """Whether the factory's `build` has a parameter named `vehicle` (passable by keyword)."""
+    import inspect
+
+    try:
+        params = inspect.signature(factory.build).parameters
+    except (TypeError, ValueError):  # a builtin or an odd callable: call it the old way
+        return False
+    param = params.get("vehicle")
+    return param is not None and param.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY
+    )
+
+
+def build_world(factory: WorldFactory, vehicle: Vehicle | None = None) -> World:
+    """`factory.build(vehicle=vehicle)` when its `build` takes a vehicle, else `factory.build()`:
+    the one way every caller (harness, CLI, suites, remote workers) builds a world."""
+    if vehicle is not None and takes_vehicle(factory):
+        return factory.build(vehicle=vehicle)
+    return factory.build()
 
 
 def parse_point(value: Any, label: str) -> np.ndarray | None:

@@ -306,7 +306,7 @@ def test_croco_land_and_defaults() -> None:
     world = croco_world()
     world.check_endpoints(100.0)
     summary = world.summary(100.0)
-    assert 0.2 < summary["land_fraction"] < 0.3 and summary["max_scale_error"] < 0.005
+    assert 0.2 < summary["land_fraction"] < 0.3 and summary["max_scale_error_pct"] < 0.5
     land_x, land_y = world.geo.to_world(20.0, -30.0)  # the Northern Cape
     sea_x, sea_y = world.geo.to_world(10.0, -35.0)  # the Cape Basin
     assert world.heightfield.height_at(land_x, land_y) >= world.surface_z

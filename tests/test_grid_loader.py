@@ -147,7 +147,7 @@ def test_geographic_projection_distances(
     z = -2500.0 + 40.0 * ii - 30.0 * jj  # linear in lon and lat: resampling must keep it
     write_nc3(path, z, lon, lat, geo=True)
     world = GridWorld(path=str(path)).build()
-    error = world.summary(100.0)["max_scale_error"]
+    error = world.summary(100.0)["max_scale_error_pct"] / 100.0  # a percentage
     assert 0 <= error < 1e-4  # under a degree and a half: far below 0.01 %
     pairs = [((0, 0), (NX - 1, NY - 1)), ((0, NY - 1), (NX - 1, 0)), ((1, 2), (NX - 2, NY - 3))]
     for (i0, j0), (i1, j1) in pairs:
@@ -191,7 +191,8 @@ def test_guinea_bay_netcdf3_degrees() -> None:
     assert hf.z.min() == 0.0 and world.surface_z == pytest.approx(4994.0, abs=15.0)
     assert world.surface_z - hf.z.max() == pytest.approx(100.0, abs=15.0)  # shallowest 100 m
     summary = world.summary(100.0)
-    assert summary["max_scale_error"] < 5e-4 and "azimuthal equidistant" in summary["projection"]
+    assert summary["max_scale_error_pct"] == pytest.approx(0.032, abs=0.002)  # percent, not a fraction
+    assert "azimuthal equidistant" in summary["projection"]
     assert summary["land_fraction"] == 0.0
     check_real_endpoints(world)
 

@@ -6,18 +6,23 @@ built twice from the same seed has identical heights.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.ndimage import maximum_filter
 
-from bench.errors import WorldError
+from bench.errors import WorldError, in_context
 from bench.geo import GeoFrame
 from bench.lattice import check_lattice_size
 from bench.params import Interval, Vector
 from bench.terrain import Heightfield
 from bench.world import World, parse_point
+
+if TYPE_CHECKING:
+    from bench.vehicle import Vehicle
 
 # Constraints shared by the built-in worlds (metres). 1e7 m is about the Earth's quarter meridian:
 # larger coordinates, extents or spacings are typos, and would only overflow the grids.
@@ -31,6 +36,53 @@ GEO_POINT = Vector(3, -12_000.0, 12_000.0, form="lon,lat,depth_m (degrees, degre
 
 DEFAULT_RADIUS = 100.0  # safety radius (m) the default start and goal are chosen for
 DEFAULT_CLEARANCE = 300.0  # wanted gap (m) between that sphere and the seabed at start and goal
+
+
+@dataclass(frozen=True)
+class Room:
+    """What a default start or goal leaves room for: a sphere of `radius` with `clearance` to
+    the seabed (relaxed to a half and a quarter where no node offers it), under the surface.
+
+    `Room()` is the fixed 100 m sphere of the procedural and paper worlds. `Room.for_vehicle`
+    is an experiment's vehicle: its safety radius, its depth band, and a ladder that keeps
+    halving the clearance down to the least gap the vehicle needs (`min_gap`: its minimum
+    altitude above the seabed, and at least 5 % of its radius), so a small vehicle on a shallow
+    shelf still gets endpoints.
+    """
+
+    radius: float = DEFAULT_RADIUS
+    clearance: float = DEFAULT_CLEARANCE
+    min_gap: float | None = None  # None: the ladder stops at clearance / 4
+    min_depth: float = 0.0  # metres below the surface of the sphere's centre
+    max_depth: float = math.inf
+
+    @classmethod
+    def for_vehicle(cls, vehicle: Vehicle | None) -> Room:
+        if vehicle is None:
+            return cls()
+        radius = float(vehicle.safety_radius)
+        return cls(
+            radius=radius,
+            min_gap=max(float(vehicle.min_altitude) - radius, 0.05 * radius),
+            min_depth=float(vehicle.min_depth),
+            max_depth=float(vehicle.max_depth),
+        )
+
+    def gaps(self) -> list[float]:
+        """The clearances tried, largest first."""
+        out = [self.clearance, self.clearance / 2, self.clearance / 4]
+        if self.min_gap is not None:
+            while out[-1] / 2 > self.min_gap:
+                out.append(out[-1] / 2)
+            if out[-1] > self.min_gap:
+                out.append(self.min_gap)
+        return out
+
+    def describe(self) -> str:
+        band = ""
+        if self.min_depth > 0 or math.isfinite(self.max_depth):
+            band = f" between {self.min_depth:g} and {self.max_depth:g} m below sea level"
+        return f"a {self.radius:g} m sphere in the water{band}"
 
 
 # -- parameters -------------------------------------------------------------------------------------
@@ -164,6 +216,31 @@ def column_max(hf: Heightfield, px: np.ndarray, py: np.ndarray, reach: float) ->
     return table[j, i]
 
 
+def straight_line_clear(
+    hf: Heightfield, top: float, start: np.ndarray, goal: np.ndarray, radius: float
+) -> bool:
+    """Whether a `radius` sphere flown straight from `start` to `goal` surely misses the seabed
+    and stays under the surface (`top`).
+
+    The segment is sampled every half cell or finer. Every point of the sweep is within half a
+    step of a sample, horizontally and vertically, so it is enough that each sample's sphere,
+    lowered by half the vertical step, clears the seabed's upper bound within the radius plus
+    half the horizontal step (`column_max`). Conservative: True means free; a line that only
+    just clears may read as blocked.
+    """
+    a, b = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return False
+    cell = float(min(np.diff(hf.x).min(), np.diff(hf.y).min()))
+    n = max(2, int(np.ceil(2.0 * float(np.linalg.norm(b[:2] - a[:2])) / cell)) + 1)
+    points = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    half_xy = float(np.linalg.norm(b[:2] - a[:2])) / (n - 1) / 2.0
+    half_z = abs(float(b[2] - a[2])) / (n - 1) / 2.0
+    floor = column_max(hf, points[:, 0], points[:, 1], float(radius) + half_xy)
+    under = max(a[2], b[2]) + radius <= top
+    return bool(under and np.all(points[:, 2] - half_z - radius > floor))
+
+
 def node_grid(bounds: np.ndarray, spacing: np.ndarray) -> list[np.ndarray]:
     """Coordinates of the lattice planes along x, y and z (origin = bounds low corner)."""
     counts = np.floor((bounds[1] - bounds[0]) / spacing + 1e-9).astype(int) + 1
@@ -175,21 +252,25 @@ def feasible_nodes(
     bounds: np.ndarray,
     spacing: np.ndarray,
     target: np.ndarray,
-    radius: float = DEFAULT_RADIUS,
-    clearance: float = DEFAULT_CLEARANCE,
+    room: Room | None = None,
 ) -> np.ndarray:
-    """Lattice nodes whose sphere has `clearance` to the seabed and the surface, nearest first.
+    """Lattice nodes whose sphere has the room's clearance to the seabed and the surface, and
+    lies in its depth band, nearest first.
 
-    The clearance is reduced (down to a quarter) for shallow worlds where no node offers it.
+    The clearance is reduced (`Room.gaps`) for shallow worlds where no node offers it.
     """
+    room = Room() if room is None else room
+    radius = room.radius
     xs, ys, zs = node_grid(bounds, spacing)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    floor = column_max(hf, gx, gy, radius + clearance)  # (nx, ny)
+    floor = column_max(hf, gx, gy, radius + room.clearance)  # (nx, ny)
     top = bounds[1, 2]
-    for gap in (clearance, clearance / 2, clearance / 4):
+    depth = top - zs
+    in_band = (depth >= room.min_depth) & (depth <= room.max_depth)
+    for gap in room.gaps():
         ok = (zs[None, None, :] - radius - gap >= floor[:, :, None]) & (
             zs[None, None, :] + radius + min(gap, radius) <= top
-        )
+        ) & in_band[None, None, :]
         if ok.any():
             cand = np.argwhere(ok)
             pos = np.column_stack([xs[cand[:, 0]], ys[cand[:, 1]], zs[cand[:, 2]]])
@@ -198,14 +279,20 @@ def feasible_nodes(
 
 
 def feasible_node(
-    hf: Heightfield, bounds: np.ndarray, spacing: np.ndarray, target: np.ndarray, label: str
+    hf: Heightfield,
+    bounds: np.ndarray,
+    spacing: np.ndarray,
+    target: np.ndarray,
+    label: str,
+    room: Room | None = None,
 ) -> np.ndarray:
     """The feasible lattice node nearest `target` (see `feasible_nodes`)."""
-    cand = feasible_nodes(hf, bounds, spacing, target)
+    room = Room() if room is None else room
+    cand = feasible_nodes(hf, bounds, spacing, target, room)
     if len(cand) == 0:
         raise WorldError(
-            f"no lattice node has room for a {DEFAULT_RADIUS:g} m sphere in the water for the "
-            f"default {label}; pass {label}=x,y,z or a finer lattice_spacing"
+            f"no lattice node has room for {room.describe()} for the default {label}; pass "
+            f"{label}=x,y,z or a finer lattice_spacing"
         )
     return cand[0]
 
@@ -283,14 +370,16 @@ def problem_spacing(
     return np.array([lam1, ly / planes_y, column / 10.0])
 
 
-def default_targets(hf: Heightfield, bounds: np.ndarray, spacing: np.ndarray) -> list[np.ndarray]:
+def default_targets(
+    hf: Heightfield, bounds: np.ndarray, spacing: np.ndarray, radius: float = DEFAULT_RADIUS
+) -> list[np.ndarray]:
     """West and east start/goal wishes: one plane in from the edge, mid-y, mid-water column."""
     xs, ys, _ = node_grid(bounds, spacing)
     i0, i1 = (1, len(xs) - 2) if len(xs) >= 3 else (0, len(xs) - 1)
     y_mid = ys[len(ys) // 2]
     out = []
     for x in (xs[i0], xs[i1]):
-        seabed = float(column_max(hf, np.array([x]), np.array([y_mid]), DEFAULT_RADIUS)[0])
+        seabed = float(column_max(hf, np.array([x]), np.array([y_mid]), radius)[0])
         seabed = min(max(seabed, bounds[0, 2]), bounds[1, 2])  # land: wish for the surface
         out.append(np.array([x, y_mid, (seabed + bounds[1, 2]) / 2.0]))
     return out
@@ -309,19 +398,22 @@ def assemble(
     default_goal: np.ndarray | None = None,
     geo: GeoFrame | None = None,
     info: dict[str, Any] | None = None,
+    room: Room | None = None,
 ) -> World:
-    """A `World` whose default endpoints are feasible lattice nodes nearest the wished positions.
+    """A `World` whose default endpoints are feasible lattice nodes nearest the wished positions,
+    with `room` (default `Room()`) for the vehicle.
 
     A user-given endpoint that is unusable is a `WorldError` now; default endpoints that cannot
     be placed are recorded in `World.endpoint_problem` (raised by `check_endpoints`), so the
     world can still be summarised.
     """
+    room = Room() if room is None else room
     x0, x1, y0, y1 = hf.extent
     bounds = np.array([[x0, y0, 0.0], [x1, y1, float(top)]])
     if not np.isfinite(top) or top <= 0:
         raise WorldError(f"world {name!r}: the top of the water column must be above z=0")
     check_lattice_size(bounds, spacing, f"the lattice of world {name!r}")  # before the node grids
-    wishes = default_targets(hf, bounds, spacing)
+    wishes = default_targets(hf, bounds, spacing, room.radius)
     wishes = [
         w if d is None else d for w, d in zip(wishes, (default_start, default_goal), strict=True)
     ]
@@ -330,9 +422,9 @@ def assemble(
     for label, value, wish in zip(("start", "goal"), (start, goal), wishes, strict=True):
         if value is None:
             try:
-                points.append(feasible_node(hf, bounds, spacing, wish, label))
+                points.append(feasible_node(hf, bounds, spacing, wish, label, room))
             except WorldError as exc:
-                problem = problem or f"world {name!r}: {exc}"
+                problem = problem or in_context(f"world {name!r}", str(exc))
                 points.append(np.full(3, np.nan))
         else:
             points.append(resolve_endpoint(value, wish, label, bounds, hf))

@@ -11,28 +11,43 @@ equidistant about the grid centre, `bench.geo`) and resampled onto a regular wor
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
 from bench.errors import WorldError
-from bench.geo import GeoFrame, frame_for
+from bench.geo import (
+    MAX_SCALE_ERROR_PCT,
+    WARN_SCALE_ERROR_PCT,
+    GeoFrame,
+    check_lonlat,
+    convention_west,
+    frame_for,
+    lon_near,
+    unwrap_longitudes,
+)
 from bench.hookspecs import hookimpl
 from bench.params import Choice, Constraint, Interval, Text
 from bench.registry import WorldSpec
 from bench.terrain import Heightfield
-from bench.world import World, WorldFactory, parse_point
+from bench.world import ClearProblemWarning, World, WorldFactory, parse_point
 from worlds._terrain_gen import (
     ENDPOINTS,
     GEO_POINT,
+    Room,
     assemble,
     geo_endpoint,
     parse_spacing,
     problem_spacing,
+    straight_line_clear,
 )
+
+if TYPE_CHECKING:
+    from bench.vehicle import Vehicle
 
 X_NAMES = ("x", "lon", "longitude", "easting")
 Y_NAMES = ("y", "lat", "latitude", "northing")
@@ -104,6 +119,8 @@ def read_netcdf(path: Path, z_name: str | None, engine: str) -> RawGrid:
         path, engine=engine, decode_times=False, mask_and_scale=True, **extra
     ) as ds:
         names = [str(n) for n in ds.variables]
+        if not names:
+            raise ValueError("the netCDF file has no variables (an empty file)")
         one_d = [n for n in names if ds[n].ndim == 1]
         xn = _pick(one_d, X_NAMES)
         yn = _pick(one_d, Y_NAMES)
@@ -183,9 +200,12 @@ def read_npy(path: Path, cell_size: float | None) -> RawGrid:
 
 
 def read_grid(path: Path, cell_size: float | None = None, z_name: str | None = None) -> RawGrid:
-    """Dispatch on the file's magic bytes (netCDF, HDF5) or its suffix (.npy, .asc)."""
+    """Dispatch on the file's magic bytes (netCDF, HDF5) or its suffix (.npy, .asc). Axes are as
+    the file writes them (`sorted_axes` orders them, after longitudes are unwrapped)."""
     with open(path, "rb") as f:
         magic = f.read(8)
+    if not magic:
+        raise ValueError("the file is empty (0 bytes)")
     if magic[:3] == b"CDF":
         raw = read_netcdf(path, z_name, "scipy")
     elif magic == b"\x89HDF\r\n\x1a\n":
@@ -196,54 +216,86 @@ def read_grid(path: Path, cell_size: float | None = None, z_name: str | None = N
         raw = read_ascii(path)
     else:
         raise ValueError("unknown format (expected netCDF-3/4, ESRI ASCII .asc or .npy)")
-    return _increasing(raw)
+    if len(raw.x) < 2 or len(raw.y) < 2:
+        raise ValueError(f"grid is {len(raw.y)} x {len(raw.x)}; at least 2 x 2 points are needed")
+    if not (np.all(np.isfinite(raw.x)) and np.all(np.isfinite(raw.y))):
+        raise ValueError("grid coordinates contain missing (NaN) or infinite values")
+    return raw
 
 
-def _increasing(raw: RawGrid) -> RawGrid:
+def sorted_axes(raw: RawGrid, names: tuple[str, str] = ("x", "y")) -> RawGrid:
     """Flip decreasing axes (north-up files); reject duplicate or unordered coordinates."""
     x, y, z = raw.x, raw.y, raw.z
-    if len(x) < 2 or len(y) < 2:
-        raise ValueError(f"grid is {len(y)} x {len(x)}; at least 2 x 2 points are needed")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        raise ValueError("grid coordinates contain missing values")
     if x[-1] < x[0]:
         x, z = x[::-1], z[:, ::-1]
     if y[-1] < y[0]:
         y, z = y[::-1], z[::-1]
-    if not (np.all(np.diff(x) > 0) and np.all(np.diff(y) > 0)):
-        raise ValueError("grid coordinates are not strictly monotonic")
+    for name, axis in zip(names, (x, y), strict=True):
+        steps = np.diff(axis)
+        if not np.all(steps > 0):
+            at = int(np.argmax(steps <= 0))
+            raise ValueError(
+                f"the {name} coordinates are not strictly monotonic ({axis[at]:g} then "
+                f"{axis[at + 1]:g} after ordering)"
+            )
     return RawGrid(x, y, z, raw.geographic, raw.positive_down)
 
 
 # -- conversion to the world frame ------------------------------------------------------------------
 def looks_geographic(x: np.ndarray, y: np.ndarray) -> bool:
-    """Degrees, by range: inside [-180, 360] x [-90, 90] with cells under a degree."""
+    """Degrees, by range: inside [-180, 360] x [-90, 90] with cells under a degree (longitude
+    steps measured on the unwrapped axis, so a grid across the antimeridian still counts)."""
     in_range = x.min() >= -180 and x.max() <= 360 and y.min() >= -90 and y.max() <= 90
-    return bool(in_range and np.diff(x).max() < 1.0 and np.diff(y).max() < 1.0)
+    steps_x, steps_y = np.abs(np.diff(unwrap_longitudes(x))), np.abs(np.diff(y))
+    return bool(in_range and steps_x.max() < 1.0 and steps_y.max() < 1.0)
+
+
+def geographic_axes(raw: RawGrid) -> tuple[RawGrid, float]:
+    """Longitudes and latitudes checked as written, the longitude axis unwrapped (a grid across
+    the antimeridian or the prime meridian in either convention), both sorted; and the file's
+    longitude convention (`bench.geo.convention_west`)."""
+    check_lonlat(raw.x, raw.y)
+    west = convention_west(raw.x)
+    unwrapped = RawGrid(unwrap_longitudes(raw.x), raw.y, raw.z, raw.geographic, raw.positive_down)
+    return sorted_axes(unwrapped, ("longitude", "latitude")), west
 
 
 def project_grid(
-    lon: np.ndarray, lat: np.ndarray, values: np.ndarray
+    lon: np.ndarray,
+    lat: np.ndarray,
+    values: np.ndarray,
+    lon_west: float | None = None,
+    max_scale_error_pct: float = MAX_SCALE_ERROR_PCT,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, GeoFrame]:
     """A regular world x/y grid over the projected lon/lat grid, with the values resampled.
 
-    The projection is azimuthal equidistant about the grid centre (`bench.geo`). A regular
-    lon/lat grid becomes curved in metres, so the world covers the largest axis-aligned rectangle
-    inside it, sampled with as many points as the source; each world point is mapped back to
-    lon/lat and the values are interpolated bilinearly there.
+    `lon` is increasing and unwrapped (it may run past 180 or below -180). The projection is
+    azimuthal equidistant about the grid centre (`bench.geo`). A regular lon/lat grid becomes
+    curved in metres, so the world covers the largest axis-aligned rectangle inside it, sampled
+    with as many points as the source; each world point is mapped back to lon/lat, taken within
+    180 degrees of the grid's centre (never compared as absolute longitudes), and the values are
+    interpolated bilinearly there.
     """
     glon, glat = np.meshgrid(lon, lat)
-    frame = frame_for(glon, glat)
+    frame = frame_for(glon, glat, max_scale_error_pct, lon_west)
     sx, sy = frame.to_world(glon, glat)
     x0, x1 = float(sx[:, 0].max()), float(sx[:, -1].min())
     y0, y1 = float(sy[0, :].max()), float(sy[-1, :].min())
     if not (x1 > x0 and y1 > y0):
         raise ValueError("the projected grid has no interior")
-    frame = GeoFrame(frame.lon0, frame.lat0, frame.x_offset + x0, frame.y_offset + y0)
+    frame = GeoFrame(frame.lon0, frame.lat0, frame.x_offset + x0, frame.y_offset + y0, frame.lon_west)
     x = np.linspace(0.0, x1 - x0, len(lon))
     y = np.linspace(0.0, y1 - y0, len(lat))
     tx, ty = np.meshgrid(x, y)
     tlon, tlat = frame.to_lonlat(tx, ty)
+    tlon = lon_near(tlon, float(lon[0] + lon[-1]) / 2.0)
+    slack_lon, slack_lat = 0.01 * float(np.diff(lon).min()), 0.01 * float(np.diff(lat).min())
+    if (tlon.min() < lon[0] - slack_lon or tlon.max() > lon[-1] + slack_lon
+            or tlat.min() < lat[0] - slack_lat or tlat.max() > lat[-1] + slack_lat):
+        raise ValueError(
+            "the projected grid is too curved for a rectangular world (meridians converge "
+            "towards the pole): crop it, or give a projected grid (x/y in metres)"
+        )
     fi = np.interp(tlon, lon, np.arange(len(lon), dtype=float))
     fj = np.interp(tlat, lat, np.arange(len(lat), dtype=float))
     i0 = np.clip(np.floor(fi).astype(int), 0, len(lon) - 2)
@@ -272,7 +324,8 @@ class GridWorld(WorldFactory):
     than `max_cells` cells along a side are resampled by linear interpolation on the mesh
     triangles (peaks narrower than a new cell can be lowered). Missing values are an error unless
     `fill_nodata` (nearest valid value). Endpoints are world `start=x,y,z` or, on geographic
-    grids, `start_geo=lon,lat,depth_m` (metres below sea level); likewise the goal.
+    grids, `start_geo=lon,lat,depth_m` (metres below sea level); likewise the goal. A geographic
+    grid whose projection's scale error would exceed `scale_error_limit_pct` (percent) is refused.
     """
 
     param_constraints: ClassVar[dict[str, Constraint]] = {
@@ -285,6 +338,7 @@ class GridWorld(WorldFactory):
         "fill_nodata": Choice((True, False)),
         "surface": Interval(-1e5, 1e5),  # an elevation in the file's frame (metres)
         "floor_margin": Interval(0.0, 1e5),
+        "scale_error_limit_pct": Interval(0.0, 20.0, closed="right"),
         **ENDPOINTS,
         "start_geo": GEO_POINT,
         "goal_geo": GEO_POINT,
@@ -301,6 +355,7 @@ class GridWorld(WorldFactory):
         max_cells: int = 400,
         surface: float | None = None,
         floor_margin: float = 0.0,
+        scale_error_limit_pct: float = MAX_SCALE_ERROR_PCT,
         start: Any = None,
         goal: Any = None,
         start_geo: Any = None,
@@ -316,6 +371,7 @@ class GridWorld(WorldFactory):
         self.max_cells = max_cells
         self.surface = surface
         self.floor_margin = floor_margin
+        self.scale_error_limit_pct = scale_error_limit_pct
         self.start = start
         self.goal = goal
         self.start_geo = start_geo
@@ -351,20 +407,23 @@ class GridWorld(WorldFactory):
         """The seabed in the world frame, the z of the top of the bounds, and the projection."""
         raw = self.read()
         down = self.positive == "down" if self.positive is not None else bool(raw.positive_down)
-        elevation = -raw.z if down else raw.z
         geographic = self.geographic
         if geographic is None:
             geographic = (
                 raw.geographic if raw.geographic is not None else looks_geographic(raw.x, raw.y)
             )
         frame = None
-        if geographic:
-            try:
-                x, y, elevation, frame = project_grid(raw.x, raw.y, elevation)
-            except ValueError as exc:
-                raise WorldError(f"bathymetry grid {self.path}: {exc}") from None
-        else:
-            x, y = raw.x - raw.x[0], raw.y - raw.y[0]
+        try:
+            if geographic:
+                raw, west = geographic_axes(raw)
+                x, y, elevation, frame = project_grid(
+                    raw.x, raw.y, -raw.z if down else raw.z, west, float(self.scale_error_limit_pct)
+                )
+            else:
+                raw = sorted_axes(raw)
+                x, y, elevation = raw.x - raw.x[0], raw.y - raw.y[0], -raw.z if down else raw.z
+        except ValueError as exc:
+            raise WorldError(f"bathymetry grid {self.path}: {exc}") from None
         lowest, highest = float(elevation.min()), float(elevation.max())
         if self.surface is not None:
             surface = float(self.surface)
@@ -380,12 +439,14 @@ class GridWorld(WorldFactory):
             hf = hf.resampled(max(hf.x[-1], hf.y[-1]) / int(self.max_cells))
         return hf, surface + shift, frame
 
-    def build(self) -> World:
+    def build(self, vehicle: Vehicle | None = None) -> World:
+        """The world; default endpoints have room for `vehicle` (None: a 100 m sphere)."""
         self.validate_params()
         hf, top, frame = self.heightfield()
         info: dict[str, Any] = {"source": Path(str(self.path)).name}
         return build_endpoints_world(
-            "grid", hf, top, frame, self, info, f"bathymetry from {info['source']}"
+            "grid", hf, top, frame, self, info, f"bathymetry from {info['source']}", vehicle,
+            suite_hint=f"--worlds grid:{self.path}",
         )
 
 
@@ -397,11 +458,16 @@ def build_endpoints_world(
     factory: WorldFactory,
     info: dict[str, Any],
     description: str,
+    vehicle: Vehicle | None = None,
+    suite_hint: str = "",
 ) -> World:
     """Endpoints (world or geographic), the lattice spacing that follows them, then the world.
 
     Shared by the `grid` and `ocean_model` worlds; `factory` has start, goal, start_geo,
-    goal_geo and lattice_spacing parameters.
+    goal_geo and lattice_spacing parameters. Default endpoints leave room for `vehicle`. Two
+    warnings: a projection whose scale error exceeds `WARN_SCALE_ERROR_PCT`, and a default
+    problem whose straight line is already free (`ClearProblemWarning`; `suite_hint` is the
+    `--worlds` spec of this world for `bench suite make`).
     """
     ends = []
     for label in ("start", "goal"):
@@ -411,10 +477,36 @@ def build_endpoints_world(
         point = geo_endpoint(geo, label, frame, top) if geo is not None else parse_point(xyz, label)
         ends.append(point)
     spacing = parse_spacing(factory.lattice_spacing, problem_spacing(hf, top, ends[0], ends[1]))
-    return assemble(
+    room = Room.for_vehicle(vehicle)
+    world = assemble(
         name, hf, top, spacing, ends[0], ends[1], factory.get_params(), description,
-        geo=frame, info=info,
+        geo=frame, info=info, room=room,
     )
+    if frame is not None:
+        error_pct = world.geo_summary()["max_scale_error_pct"]
+        if error_pct > WARN_SCALE_ERROR_PCT:
+            warnings.warn(
+                f"world {name!r}: the projection's scale error reaches {error_pct:.1f} % at the "
+                f"edge of the world (over {WARN_SCALE_ERROR_PCT:g} %): distances there are off by "
+                "up to that much; crop the grid for true distances",
+                stacklevel=2,
+            )
+    defaults = all(ends[i] is None for i in range(2))
+    if defaults and not world.endpoint_problem and straight_line_clear(
+        hf, top, world.start, world.goal, room.radius
+    ):
+        hint = f"bench suite make NAME {suite_hint} (docs/suites.md)" if suite_hint else (
+            "bench suite make (docs/suites.md)")
+        warnings.warn(
+            ClearProblemWarning(
+                f"world {name!r}: the straight line from the default start to the default goal "
+                f"is already clear for a {room.radius:g} m sphere: nothing to plan around; give "
+                f"start/goal (or start_geo/goal_geo) across the relief, or make problems with "
+                f"{hint}"
+            ),
+            stacklevel=2,
+        )
+    return world
 
 
 @hookimpl

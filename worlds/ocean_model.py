@@ -13,12 +13,12 @@ current factory (`World.currents`), which the harness uses when the experiment c
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from bench.errors import CurrentsError, WorldError
-from bench.geo import GeoFrame, frame_for
+from bench.geo import GeoFrame, check_lonlat, frame_for
 from bench.hookspecs import hookimpl
 from bench.params import Choice, Constraint, Interval, Text
 from bench.registry import WorldSpec
@@ -29,17 +29,24 @@ from currents.ocean_files import IndexMap, ModelData, source_spacing_m
 from worlds._terrain_gen import ENDPOINTS, GEO_POINT
 from worlds.grid import build_endpoints_world
 
+if TYPE_CHECKING:
+    from bench.vehicle import Vehicle
+
 
 def inscribed_frame(data: ModelData) -> tuple[GeoFrame, float, float]:
     """A frame whose origin is the south-west corner of the largest axis-aligned rectangle inside
     the projected model grid, and that rectangle's width and height."""
-    frame = frame_for(data.lon, data.lat)
+    try:
+        check_lonlat(data.lon, data.lat)
+        frame = frame_for(data.lon, data.lat)
+    except ValueError as exc:
+        raise WorldError(f"{data.source}: {exc}") from None
     sx, sy = frame.to_world(data.lon, data.lat)
     x0, x1 = float(sx[:, 0].max()), float(sx[:, -1].min())
     y0, y1 = float(sy[0, :].max()), float(sy[-1, :].min())
     if not (x1 > x0 and y1 > y0):
         raise WorldError(f"{data.source}: the model grid has no interior after projection")
-    shifted = GeoFrame(frame.lon0, frame.lat0, frame.x_offset + x0, frame.y_offset + y0)
+    shifted = GeoFrame(frame.lon0, frame.lat0, frame.x_offset + x0, frame.y_offset + y0, frame.lon_west)
     return shifted, x1 - x0, y1 - y0
 
 
@@ -109,7 +116,8 @@ class OceanModelWorld(WorldFactory):
             max_cells=self.max_cells,
         )
 
-    def build(self) -> World:
+    def build(self, vehicle: Vehicle | None = None) -> World:
+        """The world; default endpoints have room for `vehicle` (None: a 100 m sphere)."""
         self.validate_params()
         if self.path is None:
             raise WorldError("world 'ocean_model' needs path=<ROMS/CROCO netCDF file>")
@@ -127,7 +135,7 @@ class OceanModelWorld(WorldFactory):
         step = max(source_spacing_m(data.lon, data.lat, frame), max(width, height) / self.max_cells)
         x = np.linspace(0.0, width, max(2, int(np.ceil(width / step)) + 1))
         y = np.linspace(0.0, height, max(2, int(np.ceil(height / step)) + 1))
-        index = IndexMap(data.lon, data.lat, frame, x, y)
+        index = IndexMap(frame.lon_near(data.lon), data.lat, frame, x, y)  # no jump at 180
         water = index.nearest(data.water) & ~index.outside
         if not water.any():
             raise WorldError(f"{data.source}: the model has no water")
@@ -143,7 +151,8 @@ class OceanModelWorld(WorldFactory):
             f"{len(data.times)} records",
         }
         world = build_endpoints_world(
-            "ocean_model", hf, surface, frame, self, info, f"ROMS/CROCO model {info['source']}"
+            "ocean_model", hf, surface, frame, self, info, f"ROMS/CROCO model {info['source']}",
+            vehicle,
         )
         world.currents = self.currents_factory()
         return world

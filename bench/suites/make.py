@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.cost import PathCost, PathLength
-from bench.errors import UsageError
+from bench.errors import UsageError, in_context
 from bench.lattice_problem import resolve_window
 from bench.problem import Problem
 from bench.registry import Registry
@@ -39,7 +40,7 @@ from bench.suites.model import (
 from bench.suites.worldspec import WorldChoice, parse_worlds
 from bench.trial import Component, canonical_json
 from bench.vehicle import Vehicle
-from bench.world import World
+from bench.world import ClearProblemWarning, World, build_world
 
 COSTS: dict[str, type] = {"length": PathLength}
 NAME_RE = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
@@ -122,13 +123,15 @@ def build_terrain(registry: Registry, choice: WorldChoice, seed: int | None, veh
         raise SuiteError(f"world spec {choice.text!r}: a suite samples {bad[0]}; do not fix it")
     if seed is not None:
         overrides["seed"] = seed
-    try:
-        factory = registry.make_world_factory(choice.id, **overrides)
-        world = factory.build()
-    except UsageError as exc:
-        raise SuiteError(f"world {choice.text!r}: {exc}") from None
-    params = _terrain_params(factory)
-    again = registry.make_world_factory(choice.id, **params).build()
+    with warnings.catch_warnings():  # the suite samples its own problems, not the default one
+        warnings.simplefilter("ignore", ClearProblemWarning)
+        try:
+            factory = registry.make_world_factory(choice.id, **overrides)
+            world = build_world(factory, vehicle)
+        except UsageError as exc:
+            raise SuiteError(in_context(f"world {choice.text!r}", str(exc))) from None
+        params = _terrain_params(factory)
+        again = build_world(registry.make_world_factory(choice.id, **params), vehicle)
     if not np.array_equal(again.heightfield.z, world.heightfield.z):
         raise SuiteError(f"world {choice.text!r} does not rebuild from its stored parameters")
     radius = vehicle.safety_radius

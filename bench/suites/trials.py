@@ -8,6 +8,7 @@ executor describes a suite trial the same way.
 from __future__ import annotations
 
 import copy
+import warnings
 
 import numpy as np
 
@@ -15,7 +16,7 @@ from bench.problem import Budget
 from bench.registry import Registry
 from bench.suites.model import Suite, SuiteError, SuiteProblem
 from bench.trial import Component, Trial
-from bench.world import World
+from bench.world import ClearProblemWarning, World, build_world
 
 
 def suite_trials(
@@ -42,11 +43,15 @@ def problem_world(problem: SuiteProblem, registry: Registry, cache: dict[str, Wo
     model and lattice tables. The same world as building `problem.world_component()` directly."""
     base = cache.get(problem.terrain_key)
     if base is None:
-        base = registry.make_world_factory(problem.world.id, **problem.world.params).build()
+        factory = registry.make_world_factory(problem.world.id, **problem.world.params)
+        with warnings.catch_warnings():  # the world's own default problem is not this one
+            warnings.simplefilter("ignore", ClearProblemWarning)
+            base = build_world(factory, problem.vehicle)
         cache[problem.terrain_key] = base
     world = copy.copy(base)  # shares the cache and its ledger: the expensive parts
     world.start = np.array(problem.start, dtype=float)
     world.goal = np.array(problem.goal, dtype=float)
+    world.endpoint_problem = ""  # why the world's default endpoints failed: not this problem's
     world.params = {**base.params, "start": list(problem.start), "goal": list(problem.goal)}
     world.check_endpoints(problem.vehicle.safety_radius)
     return world
