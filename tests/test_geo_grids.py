@@ -325,3 +325,32 @@ def test_world_show_states_the_unit_and_warns_in_one_line(monkeypatch, capsys, t
     assert "max_scale_error_pct" in out and "lon_convention" in out
     warned = [line for line in err.splitlines() if "scale error" in line]
     assert len(warned) == 1 and warned[0].startswith("warning: ") and " % " in warned[0]
+
+
+@pytest.mark.parametrize("convention", ["0..360", "-180..180"])
+def test_an_ocean_model_across_the_antimeridian_keeps_its_seabed(tmp_path, convention: str) -> None:
+    """The Benguela CROCO model moved 170 degrees east (178E..168W): its seabed and coast are
+    the original model's, in both conventions (the -180..180 one is not monotonic as written)."""
+    import xarray as xr
+
+    from worlds.ocean_model import OceanModelWorld
+
+    his, grd = shared_file("croco_his.nc"), shared_file("croco_grd.nc")
+    original = OceanModelWorld(path=str(his), grid=str(grd)).build()
+    files = []
+    for source, engine in ((his, "scipy"), (grd, "h5netcdf")):
+        with xr.open_dataset(source, engine=engine, decode_times=False) as ds:
+            ds = ds.load()
+        for name in [v for v in ds.variables if str(v).startswith("lon_")]:
+            lon = ds[name].values.astype(float) + 170.0
+            ds[name] = (ds[name].dims, as_180(lon) if convention == "-180..180" else lon, ds[name].attrs)
+        files.append(tmp_path / f"{source.stem}.nc")
+        ds.to_netcdf(files[-1], engine=engine)
+    moved = OceanModelWorld(path=str(files[0]), grid=str(files[1])).build()
+    np.testing.assert_allclose(moved.heightfield.z, original.heightfield.z, atol=1e-6)
+    np.testing.assert_allclose(moved.bounds, original.bounds, atol=1e-6)
+    summary = moved.summary(100.0)
+    assert summary["land_fraction"] == original.summary(100.0)["land_fraction"] > 0.2
+    west, east = summary["lon_range"]
+    assert west == pytest.approx(178.0, abs=0.05)
+    assert east == pytest.approx(-168.0 if convention == "-180..180" else 192.0, abs=0.05)

@@ -6,7 +6,11 @@ of the bounds is the sea surface (elevation 0) when the grid has any point below
 the highest point plus a tenth of the relief (and at least 100 m). Seabed at or above the surface
 is land. netCDF is read with xarray (CF `units`, `positive`, `scale_factor`/`add_offset`/
 `_FillValue` honoured). Geographic grids (degrees) are projected with pyproj (azimuthal
-equidistant about the grid centre, `bench.geo`) and resampled onto a regular world grid.
+equidistant about the grid centre, `bench.geo`) and resampled onto a regular world grid; their
+longitudes may be -180..180 or 0..360 and cross the antimeridian or the prime meridian (the axis
+is unwrapped, never compared as absolute values), and grids one such projection cannot serve
+(a pole, 180 degrees of longitude or more, a scale error over `scale_error_limit_pct`) are
+refused.
 """
 
 from __future__ import annotations
