@@ -249,3 +249,21 @@ def test_the_console_lists_an_approximate_trial_once(tmp_path: Path) -> None:
     assert "approximate: the path ends short of the goal region" in text
     assert "approximate: approximate" not in text
     assert "timeout: killed after [the] hard limit" in text  # brackets are text, not markup
+
+
+@pytest.mark.parametrize(("world_id", "params"), [
+    ("paper", {}), ("seamounts", {"resolution": 1000.0}), ("canyon", {"resolution": 1000.0}),
+    ("fractal", {"resolution": 1000.0}), ("mesh", {}), ("grid", {"path": "guinea_bay.nc"}),
+])
+def test_the_default_vehicle_builds_every_world_as_before(world_id: str, params: dict) -> None:
+    """With the default vehicle (a 100 m sphere, the one every default was chosen for) a world
+    is the one it was: the harness passing the vehicle changes nothing, bit for bit."""
+    from tests.conftest import shared_file
+
+    if "path" in params:
+        params = {"path": str(shared_file(params["path"]))}
+    plain, _ = built(REGISTRY.make_world_factory(world_id, **params), None)
+    with_vehicle, _ = built(REGISTRY.make_world_factory(world_id, **params), Vehicle())
+    for name in ("start", "goal", "lattice_spacing", "bounds"):
+        assert np.array_equal(getattr(plain, name), getattr(with_vehicle, name)), name
+    assert np.array_equal(plain.heightfield.z, with_vehicle.heightfield.z)

@@ -225,6 +225,14 @@ def test_guinea_bay_moved_across_a_seam_keeps_the_files_heights(tmp_path, shift:
         assert (east - (lon[-1] + shift)) % 360.0 < 0.01 or (east - (lon[-1] + shift)) % 360.0 > 359.99
         assert summary["max_scale_error_pct"] == pytest.approx(
             original.summary(100.0)["max_scale_error_pct"], rel=1e-6)
+    # land: ETOPO5 has none here, so put the sea surface at -4,000 m (`surface`, a datum): the
+    # shelf and the rises above it become land, the same land as in the original file's world
+    datum = {"surface": -4000.0}
+    land = build(shared_file("guinea_bay.nc"), **datum)[0].summary(100.0)["land_fraction"]
+    assert 0.1 < land < 0.9
+    for k in range(len(variants)):
+        world, _ = build(tmp_path / f"g{k}.nc", **datum)
+        assert world.summary(100.0)["land_fraction"] == land
 
 
 # -- distortion: stated in percent, warned above 1 %, refused above the limit ----------------------
