@@ -841,7 +841,7 @@ def finalize(run_dir: Path) -> pd.DataFrame:
     return pd.read_parquet(Path(run_dir) / "runs.parquet")
 
 
-GEO_FRAME = "geo_frame"  # lon0, lat0, x_offset, y_offset of a geographic world's GeoFrame
+GEO_FRAME = "geo_frame"  # lon0, lat0, x_offset, y_offset, lon_west of a geographic world's GeoFrame
 
 
 def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
@@ -856,7 +856,8 @@ def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
     arrays = dict(extra or {})
     if world.geo is not None:  # so the report can draw a graticule without the data file
         geo = world.geo
-        arrays[GEO_FRAME] = np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset], dtype=float)
+        arrays[GEO_FRAME] = np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset, geo.lon_west],
+                                     dtype=float)
     with atomic_write(npz) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
             fh,

@@ -20,8 +20,9 @@ PROGRESS_COLUMNS = ("run_key", "iteration", "time_s", "best_cost")
 WORLD_ARRAYS = ("x", "y", "z", "bounds", "start", "goal")
 ARROW_ARRAYS = ("arrow_x", "arrow_y", "arrow_u", "arrow_v", "arrow_depth_m", "arrow_time_s")
 def geo_frame_from(values: np.ndarray) -> GeoFrame:
-    lon0, lat0, x_offset, y_offset = (float(v) for v in np.asarray(values, dtype=float).reshape(4))
-    return GeoFrame(lon0, lat0, x_offset, y_offset)
+    """The frame saved with a world: lon0, lat0, x and y offsets, and its longitude convention
+    (a folder saved before conventions has four values: -180..180)."""
+    return GeoFrame(*(float(v) for v in np.asarray(values, dtype=float).reshape(-1)[:5]))
 
 
 @dataclass
