@@ -495,7 +495,7 @@ def plugins() -> None:
     from bench.plugins import DEFAULT_PLUGINS
 
     _, dists, pm = _registry()
-    versions = {d["plugin"]: f"{d['dist']} {d['version']}" for d in dists}
+    versions = {d["plugin"]: f"{d['dist']} {d['version']}" for d in dists if "dist" in d}
     table = Table(title=f"Plugins (this seabench provides plugin API {PLUGIN_API})", title_justify="left")
     for col in ("plugin", "distribution", "plugin API", "hooks"):
         table.add_column(col)

@@ -64,7 +64,7 @@ def bench_register_currents() -> list[CurrentSpec]:
         its constructor keywords are the parameters (`--current-param KEY=VALUE`), and
         `build(world)` returns a `bench.currents.CurrentField` for that world (vectorised
         `velocity(points, t)` in m/s, NaN where there is no water; `steady`, `max_speed`,
-        `length_scale_m`, `time_scale_s` and a deterministic `key`). Raise
+        `length_scale_m`, `time_scale_s`; its `key` is derived by the harness). Raise
         `bench.errors.CurrentsError` (one line) for bad input.
 
     Called once per plugin-manager session; results of all plugins are merged. The built-ins

@@ -290,9 +290,16 @@ def load_registry(plugin_files: Iterable[str | os.PathLike] = ()) -> Registry:
 
 
 def plugin_distributions(pm: pluggy.PluginManager) -> list[dict[str, str]]:
-    """The installed plugin packages, with the plugin API each declares ("" when none)."""
-    return [
+    """The installed plugin packages and the plugin files loaded, with the plugin API each
+    declares ("" when none): what the manifest records of the plugins a run used."""
+    packages = [
         {"plugin": pm.get_name(plugin) or "", "dist": dist.metadata["name"], "version": dist.version,
          "api": declared_api(plugin)}
         for plugin, dist in pm.list_plugin_distributions()
     ]
+    files = [
+        {"plugin": name, "file": str(Path(getattr(plugin, "__file__", "") or name).resolve()),
+         "api": declared_api(plugin)}
+        for name, plugin in pm.list_name_plugin() if name.startswith(_FILE_PREFIX)
+    ]
+    return packages + files
