@@ -437,14 +437,23 @@ def world_show(
     world_param: Annotated[list[str] | None, typer.Option("--world-param", help="World parameter KEY=VALUE (repeatable).")] = None,
     export: Annotated[Path | None, typer.Option("--export", help="Write the mesh (.glb, .stl, .ply, .obj).")] = None,
     safety_radius: Annotated[float, typer.Option("--safety-radius", help="AUV safety radius (m).")] = 100.0,
+    currents: Annotated[str | None, typer.Option("--currents", help="Current field to describe on the world (default: the world's own, if any).")] = None,
+    current_param: Annotated[list[str] | None, typer.Option("--current-param", help="Parameter KEY=VALUE of --currents (repeatable).")] = None,
 ) -> None:
     """Print a world's summary (extent, land and water, depth range, projection and its
-    distortion, free lattice fraction, straight-line distance), then check its start and goal:
-    the summary is printed even when they cannot be placed (exit 2 then)."""
+    distortion, free lattice fraction, straight-line distance, and for currents from a file its
+    levels, records and policies), then check its start and goal: the summary is printed even
+    when they cannot be placed (exit 2 then)."""
     registry, _, _ = _registry()
     factory = registry.make_world_factory(name, **parse_assignments(world_param or [], "--world-param"))
     world = factory.build()
     summary = world.summary(safety_radius)
+    params = parse_assignments(current_param or [], "--current-param")
+    if params and currents is None:
+        raise UsageError("--current-param needs --currents NAME")
+    maker = registry.make_currents(currents, **params) if currents is not None else world.currents
+    if maker is not None:
+        summary.update(_current_rows(maker.build(world), world, safety_radius))
     table = Table(title=f"World {name}", title_justify="left", show_header=False)
     table.add_column("key", style="bold")
     table.add_column("value")
@@ -459,11 +468,34 @@ def world_show(
         out.print(f"Mesh: {export}")
 
 
+CURRENT_ROWS = {"currents": "current field", "source": "current source", "layout": "current layout",
+                "levels": "current levels", "time_span": "current records", "policies": "current policies"}
+
+
+def _current_rows(field: Any, world: Any, safety_radius: float) -> dict[str, Any]:
+    """What a field from a file covers, and what the default vehicle departing at t = 0 would
+    meet beyond it (as `bench run` warns)."""
+    from bench.vehicle import Vehicle
+
+    info = field.describe()
+    rows = {label: info[k] for k, label in CURRENT_ROWS.items() if info.get(k) not in (None, "", [])}
+    vehicle = Vehicle(safety_radius=safety_radius)
+    try:
+        lines = field.extrapolations(world, vehicle, 0.0, vehicle.speed)
+    except UsageError as exc:
+        lines = [str(exc)]
+    for n, line in enumerate(lines, 1):
+        rows[f"current warning {n}"] = line
+    return rows
+
+
 def _pretty(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:,.3f}" if abs(value) < 10 else f"{value:,.0f}"
     if isinstance(value, list):
         return "[" + ", ".join(_pretty(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return ", ".join(f"{k}={v}" for k, v in value.items() if v is not None)
     return str(value)
 
 

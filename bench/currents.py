@@ -15,16 +15,21 @@ What a fast evaluator needs besides the velocity:
 - `key`: a deterministic text that identifies the field (cache keys for lattice edge tables).
 
 `GriddedField` is the one gridded representation (regular world x/y axes, terrain-following or
-fixed levels, records in time); it is what model files are resampled to.
+fixed levels, records in time); it is what model files are resampled to. Beyond its levels and
+its records it extrapolates as its `depth_policy` and `time_policy` say (hold, refuse: NaN,
+still water below a surface layer, periodic records), and `extrapolations` states, in one line
+each, what a campaign's missions will meet of that (docs/currents.md).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bench.errors import CurrentsError
 from bench.params import Parameterized
 
 try:
@@ -37,7 +42,16 @@ except ImportError:  # pragma: no cover - same code, interpreted (slow but corre
         return lambda f: f
 
 if TYPE_CHECKING:
+    from bench.vehicle import Vehicle
     from bench.world import World
+
+DEPTH_POLICIES = ("hold", "refuse", "surface_layer")
+TIME_POLICIES = ("hold", "refuse", "periodic")
+NO_WATER = "no water in the current field (it is NaN there: land, or outside its data)"
+
+
+class ExtrapolationWarning(UserWarning):
+    """A current field used beyond its data (below its levels, after its records): one line."""
 
 
 class CurrentField:
@@ -57,6 +71,19 @@ class CurrentField:
     @property
     def uniform(self) -> bool:
         return self.length_scale_m is None
+
+    def no_data_reasons(self, points: np.ndarray, t: Any = 0.0) -> list[str]:
+        """Why the field is NaN at each point ("" where it is not): land, outside the data."""
+        c = np.asarray(self.velocity(np.asarray(points, float).reshape(-1, 3), t), float)
+        return ["" if np.all(np.isfinite(v)) else NO_WATER for v in c]
+
+    def extrapolations(
+        self, world: World, vehicle: Vehicle, start_time_s: float, speed: float
+    ) -> list[str]:
+        """What missions of `vehicle` in `world` from `start_time_s` at through-water `speed`
+        meet beyond the field's data, one line each (raises where the field refuses them).
+        Analytic fields are defined everywhere: nothing."""
+        return []
 
     def describe(self) -> dict[str, Any]:
         """Plain values for summaries and reports."""
@@ -100,6 +127,50 @@ class CurrentFactory(Parameterized):
         return f"{ident}{self.params_json()}@{world.name}{np.round(world.bounds, 3).tolist()}"
 
 
+def no_data_along(field: CurrentField, a: np.ndarray, b: np.ndarray, t: Any = 0.0,
+                  samples: int = 9) -> list[str]:
+    """For each segment a[i] -> b[i]: why the field has no data at the first of `samples`
+    equally spaced points where it is NaN, or "" where it has data at all of them."""
+    a = np.asarray(a, float).reshape(-1, 3)
+    b = np.asarray(b, float).reshape(-1, 3)
+    frac = np.linspace(0.0, 1.0, samples)
+    points = a[:, None] + frac[None, :, None] * (b - a)[:, None]
+    with np.errstate(invalid="ignore"):
+        nan = ~np.all(np.isfinite(field.velocity(points, t)), axis=-1)
+    blocked = np.flatnonzero(nan.any(axis=1))
+    out = [""] * len(a)
+    if len(blocked):
+        first = points[blocked, nan[blocked].argmax(axis=1)]
+        for i, why in zip(blocked, field.no_data_reasons(first, t), strict=True):
+            out[i] = why or NO_WATER
+    return out
+
+
+def why_infeasible(field: CurrentField, a: np.ndarray, b: np.ndarray, t: Any = 0.0,
+                   at_most: int = 50_000) -> str:
+    """Why segments that cannot be flown cannot, in words: no current data (land in the current
+    file, outside its area, records or levels) or currents stronger than the vehicle. At most
+    `at_most` of them are looked at (evenly spaced): the shares are of those."""
+    a = np.asarray(a, float).reshape(-1, 3)
+    b = np.asarray(b, float).reshape(-1, 3)
+    if len(a) == 0:
+        return ""
+    pick = np.unique(np.linspace(0, len(a) - 1, min(len(a), at_most)).astype(np.int64))
+    reasons = no_data_along(field, a[pick], b[pick], t)
+    missing = [r for r in reasons if r]
+    parts = []
+    if missing:
+        common = max(set(missing), key=missing.count)
+        share = "all" if len(missing) == len(reasons) else f"{len(missing) / len(reasons):.0%}"
+        parts.append(f"{share} of them meet no current data ({common})")
+    strong = len(reasons) - len(missing)
+    if strong:
+        share = "all" if strong == len(reasons) else f"{strong / len(reasons):.0%}"
+        parts.append(f"{share} of them meet currents across or against them stronger than the "
+                     "vehicle's speed through the water")
+    return "; ".join(parts)
+
+
 def depth_below_surface(points: np.ndarray, surface_z: float) -> np.ndarray:
     """Metres below the sea surface (negative above it)."""
     return surface_z - np.asarray(points, dtype=float)[..., 2]
@@ -112,11 +183,17 @@ class GriddedField(CurrentField):
     `zlev` holds the world z of each level: shape (K,) for fixed levels, or (nt, K, ny, nx) for
     terrain-following levels that move with the free surface; levels increase with k. `uvw` has
     shape (nt, K, ny, nx, 3). `water[j, i]` is False on land: queries whose nearest grid column is
-    land return NaN. Values are interpolated bilinearly in x/y, linearly between levels (the
-    nearest level's value is held above the top level and below the lowest) and linearly in time
-    (the first or last record is held outside the records). Land cells must already hold values
-    extrapolated from the water (so the coast does not blend in zeros); `water` decides what is
-    land. Outside the grid the field is NaN.
+    land return NaN. Values are interpolated bilinearly in x/y, linearly between levels and
+    linearly in time. Land cells must already hold values extrapolated from the water (so the
+    coast does not blend in zeros); `water` decides what is land. Outside the grid the field is
+    NaN.
+
+    Beyond the lowest and the top level, `depth_policy`: "hold" the nearest level's value,
+    "refuse" (NaN: no data), or "surface_layer": hold, and still water below world z
+    `still_below_z`. Outside the records, `time_policy`: "hold" the first or last record,
+    "refuse" (NaN), or "periodic": the records repeat every `period_s` (the first record follows
+    the last `period_s - (times[-1] - times[0])` after it). `frozen`: one snapshot by choice
+    (no records to extrapolate). `info` holds plain values for summaries and the manifest.
     """
 
     x: np.ndarray  # (nx,) regular, increasing
@@ -128,6 +205,12 @@ class GriddedField(CurrentField):
     key: str = "gridded"
     name: str = "gridded"
     info: dict[str, Any] = field(default_factory=dict)
+    depth_policy: str = "hold"
+    still_below_z: float | None = None  # surface_layer: world z below which the water is still
+    time_policy: str = "hold"
+    period_s: float | None = None  # periodic: the records' cycle
+    frozen: bool = False
+    records: tuple[float, float] = field(init=False, default=(0.0, 0.0))  # first, last record
 
     def __post_init__(self) -> None:
         self.x = np.asarray(self.x, float)
@@ -143,6 +226,14 @@ class GriddedField(CurrentField):
             raise ValueError("gridded currents: times or water mask do not match the data")
         if self.zlev.shape not in ((nk,), (nt, nk, ny, nx)):
             raise ValueError(f"gridded currents: levels of shape {self.zlev.shape}")
+        if self.depth_policy not in DEPTH_POLICIES or self.time_policy not in TIME_POLICIES:
+            raise ValueError(f"gridded currents: policies {self.depth_policy!r}, {self.time_policy!r}")
+        if (self.depth_policy == "surface_layer") != (self.still_below_z is not None):
+            raise ValueError("gridded currents: still_below_z goes with depth_policy 'surface_layer'")
+        self.records = (float(self.times[0]), float(self.times[-1]))
+        if self.time_policy == "periodic":
+            self._close_the_cycle()
+            nt = len(self.times)
         self.dx = float(self.x[1] - self.x[0]) if nx > 1 else 1.0
         self.dy = float(self.y[1] - self.y[0]) if ny > 1 else 1.0
         self.steady = nt == 1 or bool(np.all(self.uvw == self.uvw[:1]))
@@ -151,13 +242,37 @@ class GriddedField(CurrentField):
         self.length_scale_m = min(self.dx, self.dy)
         self.time_scale_s = None if self.steady else float(np.diff(self.times).min())
 
+    def _close_the_cycle(self) -> None:
+        """Periodic records: the first record again at times[0] + period_s (unless the last
+        record already is that time), so interpolation runs from the last to the first."""
+        span = float(self.times[-1] - self.times[0])
+        period = self.period_s
+        if len(self.times) == 1:  # one record repeating: the same at every time
+            return
+        if period is None or not math.isfinite(period) or period < span - 1e-9 or period <= 0:
+            raise ValueError(f"gridded currents: period_s {period!r} is shorter than the records' span {span:g} s")
+        if period > span + 1e-9:
+            self.times = np.append(self.times, self.times[0] + period)
+            self.uvw = np.ascontiguousarray(np.concatenate([self.uvw, self.uvw[:1]]))
+            if self.zlev.ndim == 4:
+                self.zlev = np.ascontiguousarray(np.concatenate([self.zlev, self.zlev[:1]]))
+
+    def _field_times(self, t: np.ndarray) -> np.ndarray:
+        if self.time_policy == "periodic" and len(self.times) > 1:
+            t0 = self.times[0]
+            return t0 + np.mod(t - t0, self.times[-1] - t0)
+        return t
+
     def velocity(self, points: np.ndarray, t: Any = 0.0) -> np.ndarray:
         p = np.asarray(points, dtype=float)
         shape = np.broadcast_shapes(p.shape[:-1], np.shape(t))
         p = np.broadcast_to(p, (*shape, 3)).reshape(-1, 3)
-        tt = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1))
+        tt = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
+        tt = np.ascontiguousarray(self._field_times(tt))
         out = np.empty((len(p), 3))
         fixed = self.zlev.ndim == 1
+        refuse_t = self.time_policy == "refuse" and not self.frozen
+        t_lo, t_hi = self.records if refuse_t else (-math.inf, math.inf)
         _gridded_velocity(
             np.ascontiguousarray(p[:, 0]),
             np.ascontiguousarray(p[:, 1]),
@@ -173,9 +288,154 @@ class GriddedField(CurrentField):
             fixed,
             self.uvw,
             self.water,
+            t_lo,
+            t_hi,
+            self.depth_policy == "refuse",
+            -math.inf if self.still_below_z is None else float(self.still_below_z),
             out,
         )
         return out.reshape(*shape, 3)
+
+    # -- where the data ends ---------------------------------------------------------------------
+    def no_data_reasons(self, points: np.ndarray, t: Any = 0.0) -> list[str]:
+        p = np.asarray(points, float).reshape(-1, 3)
+        tt = np.broadcast_to(np.asarray(t, float), (len(p),))
+        c = self.velocity(p, tt)
+        nx, ny = len(self.x), len(self.y)
+        fx, fy = (p[:, 0] - self.x[0]) / self.dx, (p[:, 1] - self.y[0]) / self.dy
+        inside = (fx >= -1e-9) & (fx <= nx - 1 + 1e-9) & (fy >= -1e-9) & (fy <= ny - 1 + 1e-9)
+        jj = np.clip(np.rint(fy), 0, ny - 1).astype(np.int64)
+        ii = np.clip(np.rint(fx), 0, nx - 1).astype(np.int64)
+        land = ~self.water[jj, ii]
+        late = (tt < self.records[0]) | (tt > self.records[1])
+        source = self.info.get("source", self.name)
+        out = []
+        for n in range(len(p)):
+            if np.all(np.isfinite(c[n])):
+                out.append("")
+            elif not inside[n]:
+                out.append(f"outside the area of the current data ({source})")
+            elif land[n]:
+                out.append(f"land in the current data ({source}: no water there)")
+            elif late[n] and self.time_policy == "refuse":
+                out.append(f"outside the records of {source} (time_policy 'refuse')")
+            else:
+                out.append(f"beyond the levels of {source} (depth_policy 'refuse')")
+        return out
+
+    def extrapolations(
+        self, world: World, vehicle: Vehicle, start_time_s: float, speed: float
+    ) -> list[str]:
+        """Depth: the vehicle's depth band (below `max(min_depth, safety_radius)`, above
+        `max_depth` and the seabed plus its safety radius) against the levels, over the water
+        columns of the grid. Time: the straight start-goal passage at through-water `speed`,
+        taking between d / (speed + max_speed) (the strongest current behind it: no mission is
+        shorter) and d / max(speed - max_speed, speed / 2) (against it) against the records.
+        `refuse` raises where even the shortest mission leaves the records; the other policies
+        warn. Returns every warning line of the field (those found when it was built too), all
+        kept in `info["warnings"]`."""
+        lines = [line for line in (self._depth_extrapolation(world, vehicle),
+                                   self._time_extrapolation(world, start_time_s, speed)) if line]
+        kept = self.info.setdefault("warnings", [])
+        kept.extend(line for line in lines if line not in kept)
+        return list(kept)
+
+    def _when(self, t: float) -> str:
+        """A time of the field (trial clock) in seconds, with its date when the file has one."""
+        epoch = self.info.get("time_epoch")
+        if not epoch:
+            return f"t = {t:,.0f} s"
+        import pandas as pd
+
+        try:
+            stamp = pd.Timestamp(epoch) + pd.Timedelta(seconds=float(t) + float(self.info.get("time_origin_s", 0.0)))
+        except (ValueError, OverflowError):
+            return f"t = {t:,.0f} s"
+        return f"t = {t:,.0f} s, {stamp.strftime('%Y-%m-%d %H:%M')}"
+
+    def _source(self) -> str:
+        return f"currents from {self.info.get('source', self.name)}"
+
+    def _depth_extrapolation(self, world: World, vehicle: Vehicle) -> str | None:
+        if self.depth_policy == "refuse":
+            return None  # NaN beyond the levels: no data, reported where a path meets it
+        gx, gy = np.meshgrid(self.x, self.y)
+        surface = float(world.surface_z)
+        seabed = np.asarray(world.heightfield.height_at(gx, gy), float)
+        r = float(vehicle.safety_radius)
+        highest = surface - max(float(vehicle.min_depth), r)
+        lowest = np.maximum(seabed + r, surface - float(vehicle.max_depth))
+        wet = self.water & (seabed < surface) & (lowest <= highest)
+        if not wet.any():
+            return None
+        if self.zlev.ndim == 1:
+            bottom, top = np.full(gx.shape, self.zlev[0]), np.full(gx.shape, self.zlev[-1])
+        else:
+            bottom, top = self.zlev[:, 0].min(axis=0), self.zlev[:, -1].max(axis=0)
+        tol = 1.0  # metres: the free surface and the resampled seabed
+        below = wet & (lowest < bottom - tol)
+        above = wet & (highest > top + tol)
+        if not (below.any() or above.any()):
+            return None
+        parts = []
+        if below.any():
+            parts.append(f"up to {float((bottom - lowest)[below].max()):,.0f} m below the deepest "
+                         f"level (in {below.sum() / wet.sum():.0%} of the water columns)")
+        if above.any():
+            parts.append(f"up to {float((highest - top)[above].max()):,.0f} m above the top level "
+                         f"(in {above.sum() / wet.sum():.0%} of the water columns)")
+        levels = self.info.get("levels", "")
+        what = f"{self._source()} ({levels})" if levels else self._source()
+        if self.depth_policy == "hold":
+            action = ("depth_policy 'hold' holds the nearest level's current there (choose "
+                      "depth_policy = refuse, or surface_layer with surface_layer_m)")
+        else:
+            action = (f"depth_policy 'surface_layer' holds the deepest level's current down to "
+                      f"{surface - float(self.still_below_z):,.0f} m and still water below")
+        return (f"{what}: in world {world.name!r} the vehicle may fly {' and '.join(parts)}; "
+                f"{action}")
+
+    def _time_extrapolation(self, world: World, start: float, speed: float) -> str | None:
+        if self.frozen:
+            return None
+        d = float(np.linalg.norm(np.asarray(world.goal, float) - np.asarray(world.start, float)))
+        shortest = d / (speed + self.max_speed)
+        longest = d / max(speed - self.max_speed, speed / 2.0)
+        first, last = self.records
+        span = self.info.get("time_span", f"{first:,.0f} .. {last:,.0f} s")
+        label = self._when
+        if self.time_policy == "refuse":
+            if start < first or start > last:
+                raise CurrentsError(
+                    f"{self._source()}: start_time_s = {label(start)} is outside its records "
+                    f"({span}) and time_policy is 'refuse' (choose hold or periodic, or another "
+                    "start_time_s / time_origin_s)"
+                )
+            if start + shortest > last:
+                raise CurrentsError(
+                    f"{self._source()}: even the fastest passage from the start to the goal "
+                    f"({describe_duration(shortest)}) from start_time_s = {label(start)} ends after its last "
+                    f"record ({span}) and time_policy is 'refuse' (choose hold or periodic, or a "
+                    "file with later records)"
+                )
+            return None
+        early = start < first
+        late = start + longest > last
+        if not (early or late):
+            return None
+        parts = []
+        if early:
+            parts.append(f"the start ({label(start)}) is before the first record")
+        if late:
+            parts.append(f"a mission of up to ~{describe_duration(longest)} from {label(start)} (the "
+                         "straight start-goal line against the strongest current) outlasts them")
+        if self.time_policy == "hold":
+            action = "time_policy 'hold' holds the first and last record outside them"
+        else:
+            period = float(self.times[-1] - self.times[0]) if len(self.times) > 1 else 0.0
+            action = f"time_policy 'periodic' repeats them every {describe_duration(period)}"
+        return (f"{self._source()} ({span}) on world {world.name!r}: {' and '.join(parts)}; "
+                f"{action} (choose time_policy = refuse, hold or periodic)")
 
     def describe(self) -> dict[str, Any]:
         nt, nk, ny, nx = self.uvw.shape[:4]
@@ -186,6 +446,16 @@ class GriddedField(CurrentField):
             "water_fraction": float(self.water.mean()),
             **self.info,
         }
+
+
+def describe_duration(seconds: float) -> str:
+    """Seconds in words: s, h or d."""
+    s = abs(float(seconds))
+    if s >= 2 * 86400:
+        return f"{seconds / 86400:.1f} d"
+    if s >= 2 * 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds:,.0f} s"
 
 
 _NO_LEVELS = np.zeros(1)
@@ -208,10 +478,15 @@ def _gridded_velocity(
     fixed: bool,
     uvw: np.ndarray,  # (nt, K, ny, nx, 3)
     water: np.ndarray,  # (ny, nx)
+    t_lo: float,  # NaN before t_lo and after t_hi (time_policy refuse; else infinite)
+    t_hi: float,
+    nan_beyond: bool,  # NaN above the top and below the lowest level (depth_policy refuse)
+    still_below: float,  # zero below this z (surface_layer; else -inf)
     out: np.ndarray,  # (N, 3)
 ) -> None:
     """GriddedField.velocity for N points: bilinear in x/y, linear in time, then linear between
-    levels (held beyond the top and bottom level); NaN outside the grid or on land."""
+    levels (held beyond the top and bottom level, or NaN with `nan_beyond`); NaN outside the
+    grid, on land or outside [t_lo, t_hi]; zero below `still_below`."""
     nt, nk, ny, nx = uvw.shape[0], uvw.shape[1], uvw.shape[2], uvw.shape[3]
     zc = np.empty(nk)
     vc = np.empty((nk, 3))
@@ -229,6 +504,11 @@ def _gridded_velocity(
             out[n, 2] = np.nan
             continue
         if not water[min(max(int(np.rint(fy)), 0), ny - 1), min(max(int(np.rint(fx)), 0), nx - 1)]:
+            out[n, 0] = np.nan
+            out[n, 1] = np.nan
+            out[n, 2] = np.nan
+            continue
+        if not (pt[n] >= t_lo and pt[n] <= t_hi):
             out[n, 0] = np.nan
             out[n, 1] = np.nan
             out[n, 2] = np.nan
@@ -281,6 +561,16 @@ def _gridded_velocity(
             vc[lev, 1] = u1
             vc[lev, 2] = u2
         z = pz[n]
+        if nan_beyond and (z < zc[0] - 1e-6 or z > zc[nk - 1] + 1e-6):
+            out[n, 0] = np.nan
+            out[n, 1] = np.nan
+            out[n, 2] = np.nan
+            continue
+        if z < still_below:
+            out[n, 0] = 0.0
+            out[n, 1] = 0.0
+            out[n, 2] = 0.0
+            continue
         if nk == 1 or z <= zc[0]:
             lo, hi, w = 0, 0, 0.0
         elif z >= zc[nk - 1]:

@@ -19,6 +19,7 @@ import json
 import math
 import signal
 import threading
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,7 @@ from bench.world import World
 
 if TYPE_CHECKING:
     from bench.currents import CurrentField
+    from bench.vehicle import Vehicle
 
 SYNC_INTERVAL_S = 0.5  # the journal is fsynced at most this often (every record is flushed)
 WORKER_HEADROOM_MB = 256  # a memory limit must leave a worker this much above what it inherits
@@ -295,9 +297,11 @@ def _factory_id(registry: Registry, factory: Any) -> str:
 
 
 def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, start_time_s: float,
-                    what: str) -> tuple[Component, CurrentField]:
+                    what: str, vehicle: Vehicle, speed: float) -> tuple[Component, CurrentField]:
     """The currents component of a world and its field, built here: `entry` None means the
-    world's own currents if it has some (ocean_model), else still water."""
+    world's own currents if it has some (ocean_model), else still water. What the field will
+    extrapolate for this vehicle's missions (below its levels, after its records) is warned
+    about here, once, one line each (`CurrentField.extrapolations`)."""
     wname = pw.component.name
     if entry is None:
         factory = pw.world.currents
@@ -317,11 +321,27 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
     ends = np.stack([pw.world.start, pw.world.goal])
     with np.errstate(invalid="ignore"):
         velocity = np.asarray(built.velocity(ends, start_time_s), dtype=float)
-    for label_, v in zip(("start", "goal"), velocity, strict=True):
+    for label_, point, v in zip(("start", "goal"), ends, velocity, strict=True):
         if not np.all(np.isfinite(v)):
+            why = guarded(f"{what} {name!r}", lambda p=point: built.no_data_reasons(p[None], start_time_s)[0])
+            where = ", ".join(f"{c:,.0f}" for c in point)
             raise ConfigError(f"{what} {name!r} on world {wname!r}: no current at the {label_} "
-                              f"(NaN: land or outside the data at start_time_s = {start_time_s:g} s)")
+                              f"({where}) at start_time_s = {start_time_s:g} s: {why}")
+    lines = guarded(f"{what} {name!r} on world {wname!r}",
+                    lambda: built.extrapolations(pw.world, vehicle, start_time_s, speed))
+    from bench.currents import ExtrapolationWarning
+
+    for line in lines:
+        warnings.warn(ExtrapolationWarning(line), stacklevel=2)
     return Component(cid, params, label), built
+
+
+def _mission_speed(registry: Registry, cost: Component, vehicle: Vehicle) -> float:
+    """The slowest through-water speed the cost flies at (energy at optimal speeds: min_speed)."""
+    with contextlib.suppress(Exception):
+        if registry.make_cost(cost.id, **cost.params).speed_policy == "optimal":
+            return float(vehicle.min_speed)
+    return float(vehicle.speed)
 
 
 def _select_metrics(exp: Experiment, registry: Registry) -> list[tuple[str, MetricSpec, Callable]]:
@@ -369,12 +389,14 @@ def prepare_campaign(exp: Experiment, registry: Registry) -> Campaign:
         problems.append(str(exc))
     if exp.suite is not None and (exp.currents is not None or exp.score_currents is not None):
         problems.append("a suite fixes the currents of each problem: drop [currents] / --currents")
+    speed = _mission_speed(registry, cost, exp.vehicle)
     for pw in worlds if not problems else ():  # fields need good worlds; one line per problem
         try:
-            pw.currents, pw.current_field = _build_currents(registry, exp.currents, pw, exp.start_time_s, "currents")
+            pw.currents, pw.current_field = _build_currents(
+                registry, exp.currents, pw, exp.start_time_s, "currents", exp.vehicle, speed)
             if exp.score_currents is not None:
                 pw.score_currents, pw.score_field = _build_currents(
-                    registry, exp.score_currents, pw, exp.start_time_s, "score_currents")
+                    registry, exp.score_currents, pw, exp.start_time_s, "score_currents", exp.vehicle, speed)
         except UsageError as exc:
             problems.append(str(exc))
     reference = None

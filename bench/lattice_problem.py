@@ -26,7 +26,7 @@ import contextlib
 import math
 import time
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -377,7 +377,8 @@ def _build(problem: Problem, lattice: Lattice, wy: int, wz: int, window: str) ->
     time_dependent = bool(getattr(problem.cost, "time_dependent", False))
     infeasible = allowed & ~np.isfinite(edge_cost)
     if infeasible.any() and not time_dependent:
-        allowed = _without(allowed, infeasible, dj, dk, start_jk, goal_jk)
+        allowed = _without(allowed, infeasible, dj, dk, start_jk, goal_jk,
+                           lambda: _why_infeasible(problem, lattice, start_plane, infeasible, dj, dk))
         edge_cost = np.where(allowed, edge_cost, np.inf)
     prefix = exact_end(lattice, start_node, problem.start)
     suffix = exact_end(lattice, goal_node, problem.goal)
@@ -410,19 +411,34 @@ def _without(
     dk: np.ndarray,
     start_jk: tuple[int, int],
     goal_jk: tuple[int, int],
+    why: Callable[[], str],
 ) -> np.ndarray:
-    """`allowed` minus the `removed` edges, pruned again to edges on a start-to-goal path."""
+    """`allowed` minus the `removed` edges, pruned again to edges on a start-to-goal path;
+    `why` says why the removed edges cannot be flown (asked only when nothing is left)."""
     kept = allowed & ~removed
     reach = backward_reach(kept, dj, dk, goal_jk)
     if not reach[0, start_jk[0], start_jk[1]]:
         raise EndpointError(
             PlanStatus.INFEASIBLE,
             f"the currents block every lattice path: {int(removed.sum())} of "
-            f"{int(allowed.sum())} edges cannot be flown (the current across or against them is "
-            "stronger than the vehicle's speed through the water)",
+            f"{int(allowed.sum())} edges cannot be flown ({why()})",
         )
     kept &= _shifted_targets(reach[1:], dj, dk)
     return kept & forward_reach(kept, dj, dk, start_jk)[..., None]
+
+
+def _why_infeasible(problem: Problem, lattice: Lattice, first_plane: int, removed: np.ndarray,
+                    dj: np.ndarray, dk: np.ndarray) -> str:
+    """Land or no data of the current field, or currents stronger than the vehicle."""
+    from bench.currents import why_infeasible
+
+    p, j, k, w = np.nonzero(removed)
+    pick = np.unique(np.linspace(0, len(p) - 1, min(len(p), 50_000)).astype(np.int64))
+    p, j, k, w = p[pick], j[pick], k[pick], w[pick]  # evenly spaced: the shares are of these
+    src = np.column_stack([first_plane + p, j, k])
+    offsets = np.column_stack([np.ones_like(dj), dj, dk])
+    a, b = lattice.positions(src), lattice.positions(src + offsets[w])
+    return why_infeasible(problem.currents, a, b, problem.start_time_s)
 
 
 def _unit_cost(edge_cost: np.ndarray, allowed: np.ndarray) -> float:

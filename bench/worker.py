@@ -310,6 +310,26 @@ def _path_cost(problem: Any, path: np.ndarray | None) -> float:
     return float(problem.cost.path_cost(path))
 
 
+def _why_unflyable(problem: Any, path: np.ndarray) -> str:
+    """Its first segment that cannot be flown, met at the time the vehicle gets there: land or
+    no data of the current field, or currents stronger than the vehicle."""
+    from bench.cost import transit_times
+    from bench.currents import no_data_along
+
+    field, t = problem.currents, float(problem.start_time_s)
+    for n, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
+        dt = float(transit_times(a[None], b[None], t, field, problem.vehicle.speed)[0])
+        if not math.isfinite(dt):
+            segment = f"segment {n + 1} of {len(path) - 1}"
+            why = no_data_along(field, a[None], b[None], t)[0]
+            if why:
+                return f"{segment} meets no current data ({why})"
+            return (f"{segment} crosses currents stronger than the vehicle (across or against it, "
+                    "above its speed through the water)")
+        t += dt
+    return "it crosses currents stronger than the vehicle"
+
+
 def _score(problem: Any, path: np.ndarray | None, currents: Any) -> tuple[float, float]:
     """(travel time s, energy J) of flying `path` in `currents` from the trial's start time."""
     from bench.cost import score_path
@@ -415,8 +435,8 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
     status, message = result.status, result.message
     if path is not None and not math.isfinite(cost) and status in (PlanStatus.EXACT, PlanStatus.APPROXIMATE):
         status = PlanStatus.INFEASIBLE
-        message = (f"the path crosses currents stronger than the vehicle: it cannot be flown "
-                   f"(no finite {trial.cost.name} cost)")
+        message = (f"the path cannot be flown (no finite {trial.cost.name} cost): "
+                   f"{_why_unflyable(problem, path)}")
     row.update(report.row())
     if trial.limits == "enforce" and status is PlanStatus.EXACT and free and not report.flyable:
         notes.append(f"not flyable ({report.first_violation}): no success with limits = enforce")

@@ -29,6 +29,8 @@ from currents.ocean_files import IndexMap, ModelData, source_spacing_m
 from worlds._terrain_gen import ENDPOINTS, GEO_POINT
 from worlds.grid import build_endpoints_world
 
+CURRENT_POLICY_PARAMS = ("depth_policy", "surface_layer_m", "time_policy", "time_period_s")
+
 
 def inscribed_frame(data: ModelData) -> tuple[GeoFrame, float, float]:
     """A frame whose origin is the south-west corner of the largest axis-aligned rectangle inside
@@ -53,8 +55,9 @@ class OceanModelWorld(WorldFactory):
     land_height_m : elevation given to land cells (m above sea level).
     max_cells : at most this many height-grid cells along a side.
     floor_margin : metres between the bottom of the bounds and the deepest seabed.
-    time_origin_s, steady : passed to the `file` currents (the model time of a trial's t = 0;
-        freeze the field at that time).
+    time_origin_s, steady, depth_policy, surface_layer_m, time_policy, time_period_s : passed
+        to the `file` currents (the model time of a trial's t = 0; freeze the field at that
+        time; what the currents do beyond the file's levels and records).
     start, goal : world "x,y,z" in metres; start_geo, goal_geo : "lon,lat,depth_m" (metres below
         sea level). lattice_spacing : "l1,l2,l3" (default: 20 planes between the endpoints).
     """
@@ -67,6 +70,7 @@ class OceanModelWorld(WorldFactory):
         "floor_margin": Interval(0.0, 1e5),
         "time_origin_s": Interval(-1e12, 1e12),
         "steady": Choice((True, False)),
+        **{k: FileCurrents.param_constraints[k] for k in CURRENT_POLICY_PARAMS},
         **ENDPOINTS,
         "start_geo": GEO_POINT,
         "goal_geo": GEO_POINT,
@@ -81,6 +85,10 @@ class OceanModelWorld(WorldFactory):
         floor_margin: float = 0.0,
         time_origin_s: float | None = None,
         steady: bool = False,
+        depth_policy: str = "hold",
+        surface_layer_m: float | None = None,
+        time_policy: str = "hold",
+        time_period_s: float | None = None,
         start: Any = None,
         goal: Any = None,
         start_geo: Any = None,
@@ -94,6 +102,10 @@ class OceanModelWorld(WorldFactory):
         self.floor_margin = floor_margin
         self.time_origin_s = time_origin_s
         self.steady = steady
+        self.depth_policy = depth_policy
+        self.surface_layer_m = surface_layer_m
+        self.time_policy = time_policy
+        self.time_period_s = time_period_s
         self.start = start
         self.goal = goal
         self.start_geo = start_geo
@@ -107,10 +119,12 @@ class OceanModelWorld(WorldFactory):
             time_origin_s=self.time_origin_s,
             steady=self.steady,
             max_cells=self.max_cells,
+            **{k: getattr(self, k) for k in CURRENT_POLICY_PARAMS},
         )
 
     def build(self) -> World:
         self.validate_params()
+        self.currents_factory().validate_params()  # the policies' combinations, before the file
         if self.path is None:
             raise WorldError("world 'ocean_model' needs path=<ROMS/CROCO netCDF file>")
         try:
@@ -139,8 +153,8 @@ class OceanModelWorld(WorldFactory):
         hf = Heightfield(x, y, elevation + surface)
         info = {
             "source": Path(str(self.path)).name,
-            "model": f"ROMS/CROCO, Vtransform {data.vtransform}, {data.east.shape[1]} s-levels, "
-            f"{len(data.times)} records",
+            "model": f"ROMS/CROCO, Vtransform {data.vtransform}, {data.levels}, "
+            f"{data.time_span()}",
         }
         world = build_endpoints_world(
             "ocean_model", hf, surface, frame, self, info, f"ROMS/CROCO model {info['source']}"
