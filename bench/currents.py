@@ -318,7 +318,8 @@ class GriddedField(CurrentField):
             elif land[n]:
                 out.append(f"land in the current data ({source}: no water there)")
             elif late[n] and self.time_policy == "refuse":
-                out.append(f"outside the records of {source} (time_policy 'refuse')")
+                span = self.info.get("time_span", f"t = {self.records[0]:g} .. {self.records[1]:g} s")
+                out.append(f"outside the records of {source} ({span}; time_policy 'refuse')")
             else:
                 out.append(f"beyond the levels of {source} (depth_policy 'refuse')")
         return out
@@ -423,6 +424,10 @@ class GriddedField(CurrentField):
         late = start + longest > last
         if not (early or late):
             return None
+        if self.time_policy == "hold" and len(self.times) == 1:
+            return (f"{self._source()} ({span}) on world {world.name!r}: time_policy 'hold' applies "
+                    f"its one record throughout a mission of up to ~{describe_duration(longest)} "
+                    f"from {label(start)} (steady=true says so; choose time_policy = refuse to refuse it)")
         parts = []
         if early:
             parts.append(f"the start ({label(start)}) is before the first record")
