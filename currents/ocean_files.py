@@ -266,7 +266,10 @@ def _times(ds: Any, tdim: str | None, name: str) -> tuple[np.ndarray, Any]:
         return np.zeros(1), None
     tname = _time_variable(ds, tdim)
     if tname is None:
-        return np.arange(ds.sizes[tdim], dtype=float), None
+        if ds.sizes[tdim] > 1:
+            raise CurrentsError(f"{name}: {ds.sizes[tdim]} records along {tdim!r} but no time "
+                                "variable says when they are")
+        return np.zeros(1), None
     attrs = ds[tname].attrs
     factor = unit_factor(attrs, TIME_UNITS, 1.0, f"{name}: time variable {tname!r}")
     times = np.atleast_1d(np.asarray(ds[tname].values, float)) * factor
@@ -492,12 +495,12 @@ def _check_water(values: np.ndarray, mask: np.ndarray, label: str, name: str) ->
         raise CurrentsError(f"{name}: {bad} {label} values are NaN or missing in the water")
 
 
-def _roms_mask(ds: Any, var: str, shape: tuple[int, int]) -> np.ndarray | None:
+def _roms_mask(ds: Any, var: str, shape: tuple[int, int], name: str) -> np.ndarray | None:
     if var not in ds.variables:
         return None
     mask = np.asarray(ds[var].values, float)
     if mask.shape != shape:
-        return None
+        raise CurrentsError(f"{name}: {var} {mask.shape} does not match lon_rho's grid (wants {shape})")
     return np.nan_to_num(mask) > 0.5
 
 
@@ -512,7 +515,7 @@ def _roms_east_north(ds: Any, name: str, lon: np.ndarray, lat: np.ndarray) -> tu
     if (tdim, kdim) != (tdim_v, kdim_v) or uu.shape[:2] != vv.shape[:2]:
         raise CurrentsError(f"{name}: {en} {ds[en].dims} and {nn} {ds[nn].dims} do not match")
     ny, nx = lon.shape
-    mask = _roms_mask(ds, "mask_rho", (ny, nx))
+    mask = _roms_mask(ds, "mask_rho", (ny, nx), name)
     if uu.shape[2:] == (ny, nx) and vv.shape[2:] == (ny, nx):
         layout = f"{en}/{nn} on the rho points (A-grid)"
         if mask is None:
@@ -524,8 +527,8 @@ def _roms_east_north(ds: Any, name: str, lon: np.ndarray, lat: np.ndarray) -> tu
         u_rho, v_rho = uu, vv
     elif uu.shape[2:] == (ny, nx - 1) and vv.shape[2:] == (ny - 1, nx):
         layout = f"{en}/{nn} on the Arakawa-C u/v points, averaged onto the rho points"
-        mask_u = _roms_mask(ds, "mask_u", (ny, nx - 1))
-        mask_v = _roms_mask(ds, "mask_v", (ny - 1, nx))
+        mask_u = _roms_mask(ds, "mask_u", (ny, nx - 1), name)
+        mask_v = _roms_mask(ds, "mask_v", (ny - 1, nx), name)
         if mask_u is None:
             mask_u = mask[:, :-1] & mask[:, 1:] if mask is not None else _water_everywhere(uu, en, name)
         if mask_v is None:

@@ -203,7 +203,8 @@ def pattern(lon: np.ndarray, lat: np.ndarray, lon_c: float, lat_c: float) -> tup
 def write_surface_cf(path: Path, lon: np.ndarray, lat: np.ndarray, lon_c: float, lat_c: float, *,
                      days: np.ndarray | None = None, depths=(0.494025,), engine: str = "h5netcdf",
                      land=None, speed_units: str = "m s-1", scale: float = 1.0, names=("uo", "vo"),
-                     packed: bool = True) -> None:
+                     packed: bool = True, standard: bool = True, time_units: str = "days since 1950-01-01",
+                     ) -> None:
     """A Copernicus-Marine-like file: int16 uo/vo with scale_factor and _FillValue, `depth` in
     m (positive down), `time` in days since 1950-01-01; the same currents at every level and
     record unless `days` says otherwise (record r adds 0.1 r m/s to east)."""
@@ -219,13 +220,14 @@ def write_surface_cf(path: Path, lon: np.ndarray, lat: np.ndarray, lon_c: float,
         uo[..., land(lon2, lat2)] = np.nan
         vo[..., land(lon2, lat2)] = np.nan
     dims = ("time", "depth", "latitude", "longitude")
+    east_attrs, north_attrs = {"units": speed_units}, {"units": speed_units}
+    if standard:
+        east_attrs["standard_name"] = "eastward_sea_water_velocity"
+        north_attrs["standard_name"] = "northward_sea_water_velocity"
     ds = xr.Dataset(
-        {
-            names[0]: (dims, uo, {"units": speed_units, "standard_name": "eastward_sea_water_velocity"}),
-            names[1]: (dims, vo, {"units": speed_units, "standard_name": "northward_sea_water_velocity"}),
-        },
+        {names[0]: (dims, uo, east_attrs), names[1]: (dims, vo, north_attrs)},
         coords={
-            "time": ("time", days, {"units": "days since 1950-01-01", "calendar": "gregorian"}),
+            "time": ("time", days, {"units": time_units, "calendar": "gregorian"}),
             "depth": ("depth", np.asarray(depths, float), {"units": "m", "positive": "down"}),
             "latitude": ("latitude", lat, {"units": "degrees_north"}),
             "longitude": ("longitude", lon, {"units": "degrees_east"}),
@@ -291,6 +293,25 @@ def test_cf_times_are_dates_and_interpolate(tmp_path: Path) -> None:
     u1 = field.velocity(centre, 86400.0)[0]
     np.testing.assert_allclose(u_half, (u0 + u1) / 2, atol=1e-12)
     assert math.hypot(*(u1 - u0)[:2]) == pytest.approx(0.1, abs=2e-3)  # record 1 adds 0.1 m/s east
+
+
+@pytest.mark.parametrize("names, standard", [(("uo", "vo"), False), (("water_u", "water_v"), False),
+                                             (("east_current", "north_current"), True)])
+def test_cf_names_many_levels_and_hours(tmp_path: Path, names, standard: bool) -> None:
+    """CMEMS uo/vo, HYCOM water_u/water_v (by name alone) and any pair with the standard names;
+    40 levels down to 3,900 m, HYCOM's "hours since 2000-01-01 00:00:00"."""
+    path = tmp_path / "product.nc"
+    depths = np.r_[0.0, np.geomspace(2.0, 3900.0, 39)]
+    write_surface_cf(path, np.linspace(4.6, 5.4, 9), np.linspace(49.8, 50.2, 9), 5.0, 50.0, depths=depths,
+                     days=np.array([201624.0, 201630.0]), names=names, standard=standard,
+                     time_units="hours since 2000-01-01 00:00:00", engine="scipy", packed=False)
+    field = field_on_paper(path, "5,50")
+    assert field.info["levels"] == "40 levels, 0 .. 3,900 m"
+    assert field.info["time_span"] == "2 records, 2023-01-01 00:00 .. 2023-01-01 06:00 (6.0 h)"
+    assert field.extrapolations(paper(), Vehicle(), 0.0, 1.5) == []  # the levels reach the seabed
+    e, n = pattern(5.0, 50.0, 5.0, 50.0)
+    c = field.velocity(np.array([[11000.0, 10000.0, 500.0]]), 0.0)[0]
+    assert math.hypot(*c[:2]) == pytest.approx(math.hypot(e, n), rel=1e-6)
 
 
 # -- the depth and time policies -------------------------------------------------------------------
