@@ -427,6 +427,16 @@ def _without(
     return kept & forward_reach(kept, dj, dk, start_jk)[..., None]
 
 
+def blocked_edges(problem: Problem, lp: LatticeProblem) -> str:
+    """The edges that cannot be flown departing at the start time, and why (for the message of
+    a time-varying field whose every path is blocked): "" when there are none."""
+    blocked = lp.allowed & ~np.isfinite(lp.edge_cost)
+    if not blocked.any():
+        return ""
+    why = _why_infeasible(problem, lp.lattice, lp.first_plane, blocked, lp.dj, lp.dk)
+    return f"{int(blocked.sum())} of {int(lp.allowed.sum())} edges cannot be flown departing at the start time: {why}"
+
+
 def _why_infeasible(problem: Problem, lattice: Lattice, first_plane: int, removed: np.ndarray,
                     dj: np.ndarray, dk: np.ndarray) -> str:
     """Land or no data of the current field, or currents stronger than the vehicle."""

@@ -29,6 +29,7 @@ from bench.lattice_problem import (
     WINDOWS,
     EndpointError,
     LatticeProblem,
+    blocked_edges,
     get_lattice_problem,
     overlap,
     resolve_window,
@@ -279,9 +280,11 @@ class LatticeOptimum(Planner):
             elif not td_stats["exact"]:
                 message = "time-dependent pass on a cost that is not the arrival time: heuristic"
             if not np.isfinite(best):
+                why = blocked_edges(problem, lp)
                 return PlanResult.failure(
                     PlanStatus.INFEASIBLE,
-                    "no lattice path can be flown in these time-varying currents",
+                    "no lattice path can be flown in these time-varying currents"
+                    + (f" ({why})" if why else ""),
                     **stats,
                 )
         else:

@@ -441,12 +441,13 @@ def test_rho_point_roms_plans_for_time_from_the_command_line(tmp_path: Path) -> 
 
 
 # -- land in a current file ------------------------------------------------------------------------
-def test_land_in_a_current_file_is_reported_as_land(tmp_path: Path) -> None:
+@pytest.mark.parametrize("days", [(26663.0,), (26663.0, 26664.0)], ids=["steady", "time-varying"])
+def test_land_in_a_current_file_is_reported_as_land(tmp_path: Path, days) -> None:
     lon, lat = np.linspace(4.6, 5.4, 33), np.linspace(49.8, 50.2, 17)
     wall, cape = tmp_path / "wall.nc", tmp_path / "cape.nc"
     full = (0.5, 2500.0)  # the levels cover the paper world's water: nothing to extrapolate
-    write_surface_cf(wall, lon, lat, 5.0, 50.0, depths=full, land=lambda x, y: np.abs(x - 5.0) < 0.02)
-    write_surface_cf(cape, lon, lat, 5.0, 50.0, depths=full, land=lambda x, y: x < 4.9)  # the start's side
+    write_surface_cf(wall, lon, lat, 5.0, 50.0, depths=full, days=days, land=lambda x, y: np.abs(x - 5.0) < 0.02)
+    write_surface_cf(cape, lon, lat, 5.0, 50.0, depths=full, days=days, land=lambda x, y: x < 4.9)
     quiet: dict = {}
     exp = Experiment(planners=(Entry("lattice_optimum"),), trials=1, jobs=1, reference="none", cost=Entry("time"),
                      currents=Entry("file", {"path": str(wall), "anchor": "5,50", **quiet}))
