@@ -191,7 +191,9 @@ def _find(ds: Any, names: tuple[str, ...], standard: tuple[str, ...] = ()) -> st
     return None
 
 
-def _is_roms(ds: Any) -> bool:
+def is_roms(ds: Any) -> bool:
+    """A ROMS/CROCO file (lon_rho, or velocities on ROMS dimensions): for readers of other
+    formats to point such a file to the `ocean_model` world."""
     if "lon_rho" in ds.variables:
         return True
     return any(
@@ -210,7 +212,7 @@ def read_model(path: str | Path, grid: str | Path | None = None) -> ModelData:
             gds = open_dataset(grid)
             missing = [v for v in gds.variables if v not in ds.variables]
             ds = ds.assign({v: gds[v] for v in missing if set(gds[v].dims) <= set(ds.dims) | set(gds[v].dims)})
-        data = _read_roms(ds, name) if _is_roms(ds) else _read_cf(ds, name)
+        data = _read_roms(ds, name) if is_roms(ds) else _read_cf(ds, name)
         data.inputs = inputs
         return data
     except CurrentsError:

@@ -619,3 +619,15 @@ def test_load_model_reads_the_ocean_model_world_policies(tmp_path: Path) -> None
     assert field.info["policies"]["time_policy"] == "periodic" and field.period_s == 86400.0
     assert field.info["inputs"] == [str(roms.resolve())]
     assert load_model(str(roms)).n_levels == NK
+
+
+def test_the_ocean_model_world_checks_its_current_policies(tmp_path: Path, monkeypatch, capsys) -> None:
+    roms = tmp_path / "roms.nc"
+    write_roms_rho(roms)
+    for param, needle in (("time_period_s=3600", "time_period_s goes with time_policy 'periodic' only"),
+                          ("depth_policy='deep'", "depth_policy must be one of"),
+                          ("surface_layer_m=-1", "surface_layer_m must be in (0, 11000]")):
+        code, _, err = cli(monkeypatch, capsys, "world", "show", "ocean_model", "--world-param", f"path={roms}",
+                           "--world-param", param)
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert code == 2 and len(lines) == 1 and needle in lines[0], err
