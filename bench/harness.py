@@ -75,6 +75,7 @@ class PreparedWorld:
     current_field: CurrentField | None = None  # built from `currents` on this world
     score_currents: Component | None = None
     score_field: CurrentField | None = None
+    extrapolations: dict[str, list[str]] = field(default_factory=dict)  # warned of, by field role
 
 
 @dataclass
@@ -399,6 +400,7 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
 
     for line in lines:
         warnings.warn(ExtrapolationWarning(line), stacklevel=2)
+    pw.extrapolations[what] = list(lines)  # for the manifest
     return Component(cid, params, label), built
 
 
@@ -711,6 +713,16 @@ class Runner:
         man["warm_up"] = self.c.warm_up
         man["inputs"] = self.inputs
         man["code"] = code
+        man["currents"] = {
+            pw.component.name: {
+                role: {"currents": comp.to_dict(), "policies": getattr(built, "info", {}).get("policies"),
+                       "extrapolations": pw.extrapolations.get(role, [])}
+                for role, comp, built in (("currents", pw.currents, pw.current_field),
+                                          ("score_currents", pw.score_currents, pw.score_field))
+                if comp is not None and comp.id != "none"
+            }
+            for pw in self.c.worlds
+        }
         earlier = storage.read_json(self.run_dir / "manifest.json")
         if isinstance(earlier, dict):  # a resume: this session joins the folder's history
             earlier["resumes"] = [*earlier.get("resumes", []), man]

@@ -7,6 +7,7 @@ written as an A-grid."""
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -412,6 +413,10 @@ def test_one_level_cf_file_plans_for_time_and_warns_once(tmp_path: Path) -> None
     assert not math.isclose(calm["travel_time_s"].iloc[0], optimum, rel_tol=1e-3)  # the current matters
     field = FileCurrents(path=str(path), anchor="5,50").build(paper())
     assert field.info["warnings"] == said
+    recorded = json.loads((run_dir / "manifest.json").read_text())
+    assert recorded["currents"]["paper"]["currents"]["extrapolations"] == said  # and in the manifest
+    assert recorded["currents"]["paper"]["currents"]["policies"]["depth_policy"] == "hold"
+    assert str(path.resolve()) in [f["path"] for f in recorded["inputs"]]
 
 
 def test_rho_point_roms_plans_for_time_from_the_command_line(tmp_path: Path) -> None:
