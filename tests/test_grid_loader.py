@@ -332,3 +332,13 @@ def test_summary_when_the_default_endpoints_cannot_be_placed(tmp_path: Path) -> 
         world.check_endpoints(100.0)
     with pytest.raises(WorldError, match="on land"):
         GridWorld(path=str(path), cell_size=CELL, start="100,100,20").build()
+
+
+def test_a_roms_file_opened_as_a_grid_points_to_the_ocean_model_world(tmp_path: Path) -> None:
+    from tests.conftest import shared_file
+    from tests.test_cli import _one_line_error, bench
+
+    croco = shared_file("croco_his.nc")
+    line = _one_line_error(bench("world", "show", "grid", "--world-param", f"path={croco}", cwd=tmp_path))
+    assert "ROMS/CROCO model output" in line and "--world ocean_model" in line, line
+    assert len(line) < 300  # not the file's hundred variable names

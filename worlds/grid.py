@@ -125,11 +125,17 @@ def read_netcdf(path: Path, z_name: str | None, engine: str) -> RawGrid:
         names = [str(n) for n in ds.variables]
         if not names:
             raise ValueError("the netCDF file has no variables (an empty file)")
+        from currents.ocean_files import is_roms
+
+        if is_roms(ds) and z_name is None:
+            raise ValueError("this is ROMS/CROCO model output, not a bathymetry grid: use "
+                             "--world ocean_model --world-param path=... (its seabed, coast and currents)")
         one_d = [n for n in names if ds[n].ndim == 1]
         xn = _pick(one_d, X_NAMES)
         yn = _pick(one_d, Y_NAMES)
         if xn is None or yn is None:
-            raise ValueError(f"no x/lon and y/lat coordinate variables (found: {', '.join(names)})")
+            found = ", ".join(names[:12]) + (f" and {len(names) - 12} more" if len(names) > 12 else "")
+            raise ValueError(f"no x/lon and y/lat coordinate variables (found: {found})")
         two_d = [n for n in names if ds[n].ndim == 2]
         zn = z_name if z_name is not None else _pick(two_d, Z_NAMES)
         if zn is None and len(two_d) == 1:
