@@ -43,7 +43,7 @@ from bench.schema import RowSchema, SchemaError
 from bench.trial import NO_SMOOTHER, Component, Trial, canonical_json
 from bench.vehicle import Vehicle
 from bench.worker import RECORDING_CRASHED, TrialContext, TrialRecord, WorkItem
-from bench.world import World, build_world
+from bench.world import ClearProblemWarning, World, build_world
 
 if TYPE_CHECKING:
     from bench.currents import CurrentField
@@ -76,6 +76,7 @@ class PreparedWorld:
     score_currents: Component | None = None
     score_field: CurrentField | None = None
     extrapolations: dict[str, list[str]] = field(default_factory=dict)  # warned of, by field role
+    clear_problem: str = ""  # the world's default straight line is already free (ClearProblemWarning)
 
 
 @dataclass
@@ -312,12 +313,22 @@ def _make_world(registry: Registry, entry: Entry, vehicle: Vehicle) -> PreparedW
     what = f"world {entry.name!r}"
     factory = guarded(what, lambda: registry.make_world_factory(entry.id, **entry.params))
     t0 = time.perf_counter()
-    world = guarded(what, lambda: build_world(factory, vehicle))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ClearProblemWarning)
+        world = guarded(what, lambda: build_world(factory, vehicle))
+    clear = ""
+    for w in caught:  # a clear straight line is said only if the campaign plans for length alone
+        if issubclass(w.category, ClearProblemWarning):
+            clear = str(w.message)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if not isinstance(world, World):
         raise ConfigError(f"{what}: build() returned {type(world).__name__}, not a bench.World")
     guarded(what, lambda: world.check_endpoints(vehicle.safety_radius))
     params = guarded(f"{what} parameters", lambda: _plain_params(factory.get_params()))
-    return PreparedWorld(Component(entry.id, params, label), world, time.perf_counter() - t0)
+    pw = PreparedWorld(Component(entry.id, params, label), world, time.perf_counter() - t0)
+    pw.clear_problem = clear
+    return pw
 
 
 def group_trials(trials: Iterable[Trial], optimum: dict[str, float]) -> Iterator[WorkItem]:
@@ -475,6 +486,9 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
                     registry, exp.score_currents, pw, exp.start_time_s, "score_currents", exp.vehicle, speed)
         except UsageError as exc:
             problems.append(str(exc))
+    for pw in worlds if not problems else ():  # in currents or for time, a free line still has a plan
+        if pw.clear_problem and cost.id == "length" and pw.currents.id == "none":
+            warnings.warn(ClearProblemWarning(pw.clear_problem), stacklevel=2)
     reference = None
     if exp.reference != "none":
         try:

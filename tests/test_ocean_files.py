@@ -432,7 +432,7 @@ def test_rho_point_roms_plans_for_time_from_the_command_line(tmp_path: Path) -> 
         cwd=tmp_path, capture_output=True, text=True, timeout=300, env={"PYTHONPATH": str(ROOT), "PATH": ""},
     )
     assert proc.returncode == 0, proc.stderr
-    said = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    said = [line for line in proc.stderr.splitlines() if line.startswith("warning: currents ")]
     assert len(said) == 1 and "outlasts them" in said[0] and "time_policy 'hold'" in said[0], proc.stderr
     (run_dir,) = (tmp_path / "runs").iterdir()
     rows = pd.read_parquet(run_dir / "runs.parquet")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.test_cli import _one_line_error, bench
+from tests.test_cli import bench
 from tests.test_grid_loader import CELL, elevations
 
 
@@ -41,8 +41,10 @@ def test_the_manifest_fingerprints_every_input_and_resume_refuses_a_changed_one(
     z = elevations()
     z[3, 3] += 10.0  # one cell of the seabed, same path, same size
     np.save(grid, z)
-    line = _one_line_error(bench("run", "--resume", str(run_dir), "--quiet", cwd=tmp_path))
-    assert f"input file {grid.resolve()} changed" in line, line
+    refused = bench("run", "--resume", str(run_dir), "--quiet", cwd=tmp_path)
+    errors = [line for line in refused.stderr.splitlines() if line.startswith("error: ")]
+    assert refused.returncode == 2 and len(errors) == 1, refused.stderr  # the grid's warning aside
+    assert f"input file {grid.resolve()} changed" in errors[0], errors[0]
 
 
 def test_every_component_parameter_that_names_a_file_is_an_input(tmp_path: Path) -> None:

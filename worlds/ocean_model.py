@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from bench.errors import CurrentsError, WorldError
-from bench.geo import GeoFrame, check_lonlat, frame_for
+from bench.geo import GeoFrame, frame_for
 from bench.hookspecs import hookimpl
 from bench.params import Choice, Constraint, Interval, Text
 from bench.registry import WorldSpec
@@ -38,8 +38,7 @@ if TYPE_CHECKING:
 def inscribed_frame(data: ModelData) -> tuple[GeoFrame, float, float]:
     """A frame whose origin is the south-west corner of the largest axis-aligned rectangle inside
     the projected model grid, and that rectangle's width and height."""
-    try:
-        check_lonlat(data.lon, data.lat)
+    try:  # the reader checked the file's own longitudes, then made them continuous (may pass -180)
         frame = frame_for(data.lon, data.lat)
     except ValueError as exc:
         raise WorldError(f"{data.source}: {exc}") from None

@@ -116,7 +116,7 @@ def bench_register_metrics():
 
 
 class JournalForger(Planner):
-    """Writes a forged trial record into every file descriptor it inherited."""
+    """Writes a forged trial record into the journal, if it inherited a descriptor of it."""
 
     capabilities = PlannerCapabilities(optimizing=False, counts_iterations=False)
 
@@ -129,13 +129,10 @@ class JournalForger(Planner):
 
         forged = json.dumps({"row": {"run_key": "forged0000000000", "planner": "forged"}, "path": None,
                              "progress": None}).encode() + b"\n"
-        import stat
-
         for name in os.listdir("/proc/self/fd"):
             try:
-                fd = int(name)
-                if stat.S_ISREG(os.fstat(fd).st_mode) and fd > 2:  # files, not its log or pipes
-                    os.write(fd, forged)
+                if os.readlink(f"/proc/self/fd/{name}").endswith("trials.jsonl"):  # the journal
+                    os.write(int(name), forged)
             except OSError:
                 pass
         top = problem.world.bounds[1, 2] - problem.vehicle.safety_radius - 1.0
