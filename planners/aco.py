@@ -19,8 +19,6 @@ bests and the returned path, is the exact time-dependent cost of each ant's whol
 from __future__ import annotations
 
 import contextlib
-import itertools
-import time
 from typing import Any, ClassVar
 
 import numpy as np
@@ -270,44 +268,6 @@ def _as_deposit(
 # kernel modes 0, 1, 2, 3 (see docs/paper-notes.md)
 HEURISTICS = ("pso", "pso_via", "literal", "pso_goal")
 _NO_ETA = np.full((1, 1, 1, 2), 0.5)  # placeholder when eta1, eta2 are drawn per step
-_WARM: dict[str, float] = {}  # kernel group -> compile (or cache load) seconds, once per process
-
-
-def _warm_up(group: str) -> float:
-    """Compile (or load from numba's cache) one colony's kernels on a tiny problem, once per
-    process; each colony compiles only its own, so each pays for exactly its own preparation."""
-    if group in _WARM:
-        return 0.0
-    t0 = time.perf_counter()
-    allowed = np.ones((1, 1, 1, 1), dtype=np.bool_)
-    cost = np.ones((1, 1, 1, 1))
-    d = np.zeros(1, dtype=np.int64)
-    jk = np.zeros(2, dtype=np.int64)
-    paths = np.zeros((1, 2, 2), dtype=np.int64)
-    out = np.zeros(1)
-    tau = np.ones((2, 1, 1))
-    if group == "pso":
-        geometry = np.zeros(8)
-        geometry[5] = 1.0
-        ys, zs = np.zeros(1), np.zeros(1)
-        best = np.zeros((1, 2, 3))
-        for mode, per_candidate in itertools.product(range(len(HEURISTICS)), (False, True)):
-            _pso_iteration(
-                allowed, cost, d, d, tau, jk, geometry, ys, zs, best, best[0],
-                np.full((1, 1, 4), 0.5), np.full((1, 1, 1, 2), 0.5), per_candidate, np.ones(8),
-                mode, paths, out, out.copy(),
-            )
-    else:
-        for on_edges in (False, True):
-            _as_iteration(
-                allowed, cost, d, d, cost.copy(), tau, on_edges, jk, np.full((1, 1, 1), 0.5),
-                1.0, 1.0, 1.0, paths, out,
-            )
-            _as_deposit(cost.copy(), tau, on_edges, paths, d, d, 0, 0, np.ones(1))
-    _WARM[group] = time.perf_counter() - t0
-    return _WARM[group]
-
-
 class _LatticeACO(Planner):
     """Common parameters, preparation and iteration loop of the two ant colonies."""
 
@@ -336,25 +296,20 @@ class _LatticeACO(Planner):
         wy, wz = resolve_window(problem, self.window_y, self.window_z, self.lx, self.window)
         return get_lattice_problem(problem, wy, wz, self.window)
 
-    _kernels: ClassVar[str] = ""  # which numba kernels this colony runs
-
     @property
     def _cost_reads(self) -> str:
         """Which edge costs an ant reads at each step (LatticeProblem.count_examined)."""
         return "allowed"
 
     def warm_up(self) -> None:
-        _warm_up(self._kernels)
-        warm_up_by_planning(self)  # the lattice tables' kernels too
+        warm_up_by_planning(self)  # the colony's kernels with the types real problems give them
 
     def prepare(self, problem: Problem) -> None:
-        self.compile_s_ = _warm_up(self._kernels)
         with contextlib.suppress(EndpointError):  # an unusable start or goal is reported by solve()
             self._lattice_problem(problem)
 
     def solve(self, problem: Problem, ptc: TerminationCondition) -> PlanResult:
         self.validate_params()
-        compile_s = _warm_up(self._kernels)  # no-op after prepare(): keeps compilation out of the loop
         try:
             lp = self._lattice_problem(problem)
         except EndpointError as exc:
@@ -380,8 +335,6 @@ class _LatticeACO(Planner):
             "best_iteration": best_it,
             "window": [lp.wy, lp.wz],
             "n_planes": lp.n_steps + 1,
-            # compilation that fell inside this call (0 after prepare() in this process)
-            "compile_time_s": compile_s,
         }
         if best_jk is None and done:
             return PlanResult.failure(
@@ -480,7 +433,6 @@ class ACOPSO(_LatticeACO):
     `paper` (docs/paper-notes.md, section 4); `bench tune aco_pso` searches `tuning_space` afresh.
     """
 
-    _kernels = "pso"
     # `bench tune`'s space (docs/tuning.md): the open values and Table 1's rates alike; the budget
     # (n_ants, n_iterations) and the window stay fixed, W cancels in Eq. (10) and only r1 / r2
     # matters, so r2 stays at Table 1's 2
@@ -686,7 +638,6 @@ class ACO(_LatticeACO):
     (docs/paper-notes.md, section 4, worlds other than `paper`); `bench tune aco` searches afresh.
     """
 
-    _kernels = "as"
     # `bench tune`'s space: everything but the budget, the window and q (only q / tau0 matters)
     tuning_space: ClassVar[dict[str, Real | Categorical]] = {
         "alpha": Real(0.5, 3.0),
