@@ -26,7 +26,7 @@ from rich.table import Table
 
 from bench.cli_suite import suite_app
 from bench.cli_tune import tune_command
-from bench.console import print_whole
+from bench.console import print_line, print_whole, safe_cells, safe_text
 from bench.errors import BenchError, UsageError
 from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
 
@@ -153,15 +153,15 @@ def run(
         )
     except CampaignInterrupted as exc:
         view.stop()
-        err.print(f"interrupted: {exc}", markup=False, soft_wrap=True)
-        err.print(f"resume with: bench run --resume {exc.run_dir}", markup=False, soft_wrap=True)
+        print_line(err, f"interrupted: {exc}")
+        print_line(err, f"resume with: bench run --resume {exc.run_dir}")
         raise typer.Exit(130) from None
     finally:
         view.stop()
     from bench.storage import load_trials
 
     if resume is not None and outcome.ran == 0:
-        out.print(f"Nothing to resume: all {outcome.skipped} trials of {outcome.run_dir} are done.")
+        print_line(out, f"Nothing to resume: all {outcome.skipped} trials of {outcome.run_dir} are done.")
     trials_df = load_trials(outcome.run_dir)
     trials_df.attrs["run_dir"] = str(outcome.run_dir)
     print_tables(trials_df)
@@ -169,8 +169,8 @@ def run(
         from bench.report import build_report
 
         page = build_report([outcome.run_dir])
-        out.print(f"Report: {page}")
-    out.print(f"Results: {outcome.run_dir}", soft_wrap=True)
+        print_line(out, f"Report: {page}")
+    print_line(out, f"Results: {outcome.run_dir}")
 
 
 def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
@@ -238,19 +238,16 @@ class ProgressView:
         if self.quiet:
             return
         if self.live:
-            from rich.text import Text
-
             if self._status is None:
-                self._status = err.status(Text(text), spinner="dots")
+                self._status = err.status(safe_text(text), spinner="dots")
                 self._status.start()
             else:
-                self._status.update(Text(text))
+                self._status.update(safe_text(text))
             return
         import threading
 
         self._cancel_timer()
-        self._timer = threading.Timer(self.PLAIN_INTERVAL_S, err.print, (f"{text} ...",),
-                                      {"markup": False, "highlight": False, "soft_wrap": True})
+        self._timer = threading.Timer(self.PLAIN_INTERVAL_S, print_line, (err, f"{text} ..."))
         self._timer.daemon = True
         self._timer.start()
 
@@ -283,7 +280,7 @@ class ProgressView:
             now = time.monotonic()
             if now - self._last >= self.PLAIN_INTERVAL_S or self.done == self.total:
                 self._last = now
-                err.print(self.line(now - self._t0), markup=False, highlight=False)
+                print_line(err, self.line(now - self._t0))
 
     def line(self, elapsed: float) -> str:
         left = self.total - self.done
@@ -338,7 +335,7 @@ def print_tables(trials: Any) -> None:
     from bench.report.tables import limits_note, table2
 
     if trials.empty:
-        out.print("no trials ran")
+        print_line(out, "no trials ran")
         return
     if "problem" in trials.columns and (trials["problem"].astype(str) != "").any():
         print_suite_tables(trials)
@@ -355,14 +352,14 @@ def print_tables(trials: Any) -> None:
         title = f"Path length (km) on {world}: Table 2 layout; {limits_note(here)}"
         if shown < len(wide.columns) - 2:
             title += f" (first {shown} of {len(wide.columns) - 2} trials; all in the report)"
-        table = Table(title=title, title_justify="left")
+        table = Table(title=safe_text(title), title_justify="left")
         table.add_column("planner", style="bold", no_wrap=True)
         for col in [*wide.columns[:shown], *wide.columns[-2:]]:
-            table.add_column(col, justify="right", style="cyan" if col == "Average" else None,
+            table.add_column(safe_text(col), justify="right", style="cyan" if col == "Average" else None,
                              no_wrap=True)
         for planner, row in wide.iterrows():
-            cells = [_fmt(v) if not pd.isna(v) else "[red]fail[/red]" for v in row.iloc[:shown]]
-            table.add_row(planner, *cells, _fmt(row["Average"]), row["Successes"])
+            cells = [_fmt(v) if not pd.isna(v) else safe_text("fail", "red") for v in row.iloc[:shown]]
+            table.add_row(*safe_cells([planner, *cells, _fmt(row["Average"]), row["Successes"]]))
         print_whole(out, table)
         ocean = shows_currents(here)
         scored = score_fields(here)
@@ -374,7 +371,7 @@ def print_tables(trials: Any) -> None:
             caption += (f"; scored h, scored kJ: the same paths flown in {' / '.join(scored)} "
                         "(--score-currents), mean over the successful trials that still reach the "
                         "goal there (reached, of all trials)")
-        s = Table(title=caption, title_justify="left")
+        s = Table(title=safe_text(caption), title_justify="left")
         columns = ["planner", "success", "flyable", "mean", "std", "best", "median", "time", "gap"]
         columns += ["travel h", "kJ"] if ocean else []
         columns += ["scored h", "scored kJ", "reached"] if scored else []
@@ -385,7 +382,7 @@ def print_tables(trials: Any) -> None:
             colour = "green" if rate == 1 else ("yellow" if rate > 0 else "red")
             gap = gaps.get((world, planner), float("nan"))
             cells = [
-                planner, f"[{colour}]{rate:.0%}[/{colour}]", _rate(r["flyable_rate"]),
+                planner, safe_text(f"{rate:.0%}", colour), _rate(r["flyable_rate"]),
                 _fmt(r["mean_km"]), _fmt(r["std_km"]), _fmt(r["best_km"]), _fmt(r["median_km"]),
                 _fmt(r["median_time_s"], 3), "-" if pd.isna(gap) else f"{100 * gap:.2f}%",
             ]
@@ -395,11 +392,12 @@ def print_tables(trials: Any) -> None:
                 reached = r["score_reached"]
                 cells += [_fmt(r["mean_score_travel_time_h"], 3), _fmt(r["mean_score_energy_kj"], 1),
                           "-" if pd.isna(reached) else f"{int(reached)}/{int(r['trials'])}"]
-            s.add_row(*cells)
+            s.add_row(*safe_cells(cells))
         print_whole(out, s)
     errors = trials.loc[trials["error"].astype(str) != "", ["planner", "world", "trial", "status", "error"]]
     for _, e in errors.head(10).iterrows():
-        err.print(f"[yellow]{e['planner']} on {e['world']}, trial {e['trial']}: {e['status']}: {e['error']}[/yellow]")
+        print_line(err, f"{e['planner']} on {e['world']}, trial {e['trial']}: {e['status']}: {e['error']}",
+                   "yellow")
 
 
 def _rate(value: Any) -> str:
@@ -420,28 +418,28 @@ def print_suite_tables(trials: Any) -> None:
     strata = load_suite(suite_file).strata_of() if suite_file.is_file() else {
         p: "all" for p in trials["problem"].unique()}
     success = success_by_stratum(trials, strata)
-    table = Table(title=f"Success per stratum over {trials['problem'].nunique()} problems "
-                  "(95% Wilson interval)", title_justify="left")
+    table = Table(title=safe_text(f"Success per stratum over {trials['problem'].nunique()} problems "
+                                  "(95% Wilson interval)"), title_justify="left")
     for col in ("stratum", "planner", "problems", "success", "interval"):
         table.add_column(col, justify="left" if col in ("planner", "stratum") else "right")
     for _, r in success.iterrows():
-        table.add_row(str(r["stratum"]), str(r["planner"]), str(r["problems"]),
-                      f"{r['successes']}/{r['trials']}", f"{r['ci_low']:.2f}-{r['ci_high']:.2f}")
+        table.add_row(*safe_cells([r["stratum"], r["planner"], r["problems"],
+                                   f"{r['successes']}/{r['trials']}", f"{r['ci_low']:.2f}-{r['ci_high']:.2f}"]))
     print_whole(out, table)
     test = rank_test(scores(trials))
     friedman = (f"Friedman p = {test.pvalue:.3g}" if math.isfinite(test.pvalue)
                 else "Friedman's test needs 3 or more planners")
     if math.isfinite(test.pvalue) and not test.decidable:
         friedman += f", {too_few(test.problems_needed or 0, 'problems')}"
-    ranks = Table(title=f"Average rank by cost over problems ({friedman}; 1 is best, failures "
-                  "rank last), and the mean gap to the lattice optimum", title_justify="left")
+    ranks = Table(title=safe_text(f"Average rank by cost over problems ({friedman}; 1 is best, failures "
+                                  "rank last), and the mean gap to the lattice optimum"), title_justify="left")
     ranks.add_column("planner")
     ranks.add_column("mean rank", justify="right")
     ranks.add_column("gap", justify="right")
     gaps = trials[trials["success"]].groupby("planner")["gap_to_optimum"].mean()
     for planner, rank in test.mean_ranks.sort_values().items():
         gap = gaps.get(planner, float("nan"))
-        ranks.add_row(str(planner), f"{rank:.2f}", "-" if not math.isfinite(gap) else f"{100 * gap:.2f}%")
+        ranks.add_row(*safe_cells([planner, f"{rank:.2f}", "-" if not math.isfinite(gap) else f"{100 * gap:.2f}%"]))
     print_whole(out, ranks)
 
 
@@ -465,14 +463,15 @@ def list_cmd() -> None:
             try:
                 params = _params_text(spec.load(), spec.kwargs)
             except BenchError as exc:
-                params = f"[red]{exc}[/red]"
-            table.add_row(sid, registry.sources[(kind[:-1].lower(), sid)], spec.description, params)
+                params = safe_text(exc, "red")
+            table.add_row(*safe_cells([sid, registry.sources[(kind[:-1].lower(), sid)], spec.description, params]))
         out.print(table)
     table = Table(title="Metrics", title_justify="left")
     for col in ("id", "source", "description", "columns"):
         table.add_column(col, style="bold cyan" if col == "id" else None)
     for mid, spec in sorted(registry.metrics.items()):
-        table.add_row(mid, registry.sources[("metric", mid)], spec.description, ", ".join(c.name for c in spec.columns))
+        table.add_row(*safe_cells([mid, registry.sources[("metric", mid)], spec.description,
+                                   ", ".join(c.name for c in spec.columns)]))
     out.print(table)
 
 
@@ -486,7 +485,7 @@ def plugins() -> None:
         table.add_column(col)
     for name, plugin in pm.list_name_plugin():
         hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or [])
-        table.add_row(name, versions.get(name, "built-in"), ", ".join(hooks))
+        table.add_row(*safe_cells([name, versions.get(name, "built-in"), ", ".join(hooks)]))
     out.print(table)
 
 
@@ -505,18 +504,18 @@ def world_show(
     factory = registry.make_world_factory(name, **parse_assignments(world_param or [], "--world-param"))
     world = factory.build()
     summary = world.summary(safety_radius)
-    table = Table(title=f"World {name}", title_justify="left", show_header=False)
+    table = Table(title=safe_text(f"World {name}"), title_justify="left", show_header=False)
     table.add_column("key", style="bold")
     table.add_column("value")
     for key, value in summary.items():
-        table.add_row(key, _pretty(value))
+        table.add_row(*safe_cells([key, _pretty(value)]))
     out.print(table)
     world.check_endpoints(safety_radius)  # a WorldError: one line, exit 2, after the summary
     if export is not None:
         if export.suffix.lower() not in (".glb", ".stl", ".ply", ".obj"):
             raise UsageError(f"--export {export}: use a .glb, .stl, .ply or .obj file name")
         world.all_meshes().export(export)
-        out.print(f"Mesh: {export}")
+        print_line(out, f"Mesh: {export}")
 
 
 def _pretty(value: Any) -> str:
@@ -537,7 +536,7 @@ def report(
     from bench.report import build_report
 
     page = build_report(list(results), output)
-    out.print(f"Report: {page}")
+    print_line(out, f"Report: {page}")
 
 
 @app.command()
@@ -561,7 +560,7 @@ def export(
                               counter=counter, value=value, archive=archive)
     else:
         raise UsageError(f"unknown export format {format!r}; use ompl-log, ompl-db or ioh")
-    out.print(f"Exported: {path}")
+    print_line(out, f"Exported: {path}")
 
 
 def _click_exceptions() -> tuple[type[BaseException], ...]:
@@ -583,7 +582,7 @@ def _usage_line(exc: BaseException) -> str:
 
 def _one_line_warnings(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
                        line: str | None = None) -> None:
-    err.print(f"warning: {' '.join(str(message).split())}", markup=False, soft_wrap=True)
+    print_line(err, f"warning: {' '.join(str(message).split())}")
 
 
 def main() -> None:
@@ -598,29 +597,26 @@ def main() -> None:
             sys.exit(code)
     except UsageError as exc:
         for line in str(exc).splitlines() or [type(exc).__name__]:
-            err.print(f"error: {line}", markup=False, soft_wrap=True)
+            print_line(err, f"error: {line}")
         sys.exit(2)
     except BenchError as exc:
-        err.print(f"error: {exc}", markup=False, soft_wrap=True)
+        print_line(err, f"error: {exc}")
         sys.exit(2)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:
-        err.print("aborted")
+        print_line(err, "aborted")
         sys.exit(130)
     except KeyboardInterrupt:
-        err.print("interrupted")
+        print_line(err, "interrupted")
         sys.exit(130)
     except clicks as exc:  # bad options, unknown commands, wrong types: the user's mistake
-        err.print(_usage_line(exc), markup=False, soft_wrap=True)
+        print_line(err, _usage_line(exc))
         sys.exit(2)
     except Exception as exc:  # a bug of ours: one line, details on request
         if os.environ.get("BENCH_DEBUG"):
             traceback.print_exc()
-        err.print(
-            f"error: {type(exc).__name__}: {exc} (set BENCH_DEBUG=1 for the traceback)",
-            markup=False, soft_wrap=True,
-        )
+        print_line(err, f"error: {type(exc).__name__}: {exc} (set BENCH_DEBUG=1 for the traceback)")
         sys.exit(1)
 
 

@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from bench.console import print_whole
+from bench.console import print_line, print_whole, safe_cells
 
 suite_app = typer.Typer(no_args_is_help=True, help="Make and inspect problem suites (docs/suites.md).")
 _out = Console(highlight=False)
@@ -52,7 +52,7 @@ def make(
     )
     path = save_suite(suite, output or Path(f"{suite.full_name}.toml"))
     _out.print(show_suite(suite))
-    _out.print(f"Suite: {path}")
+    print_line(_out, f"Suite: {path}")
 
 
 @suite_app.command("show")
@@ -74,8 +74,8 @@ def show(
         for col in cols:
             table.add_column(col.replace("_", " "), justify="left" if col in ("problem", "world", "stratum", "hash") else "right")
         for row in summary.problems[cols].itertuples(index=False):
-            table.add_row(*(f"{v:.3f}" if isinstance(v, float) and abs(v) < 100 else
-                            f"{v:,.0f}" if isinstance(v, float) else str(v) for v in row))
+            table.add_row(*safe_cells(f"{v:.3f}" if isinstance(v, float) and abs(v) < 100 else
+                                      f"{v:,.0f}" if isinstance(v, float) else v for v in row))
         print_whole(_out, table)
 
 
@@ -92,5 +92,5 @@ def list_suites() -> None:
     for full, path in builtin_suites().items():
         s = load_suite(path)
         worlds = ", ".join(dict.fromkeys(p.world.id for p in s.problems))
-        table.add_row(full, str(len(s)), worlds, s.description)
+        table.add_row(*safe_cells([full, len(s), worlds, s.description]))
     _out.print(table)

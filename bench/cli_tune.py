@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from bench.console import print_line, safe_cells
 from bench.errors import UsageError
 
 _out = Console(highlight=False)
@@ -70,22 +71,21 @@ def tune_command(
             )
             outcome = tune(settings, registry, results_dir, view)
     except TuneInterrupted as exc:
-        _err.print(f"interrupted: {exc}", markup=False, soft_wrap=True)
-        _err.print(f"resume with: bench tune --resume {exc.study_dir}", markup=False, soft_wrap=True)
+        print_line(_err, f"interrupted: {exc}")
+        print_line(_err, f"resume with: bench tune --resume {exc.study_dir}")
         raise typer.Exit(130) from None
-    _out.print(f"Best configuration (mean training gap {100 * outcome.best_value:.3f} %): "
-               + ", ".join(f"{k}={_value(v)}" for k, v in outcome.best_params.items()), soft_wrap=True)
+    print_line(_out, f"Best configuration (mean training gap {100 * outcome.best_value:.3f} %): "
+               + ", ".join(f"{k}={_value(v)}" for k, v in outcome.best_params.items()))
     if outcome.test is not None:
         _out.print(test_rich_table(outcome.test))
-        _out.print(f"Test runs: {outcome.test_run}", soft_wrap=True)
-    _out.print(f"Study: {outcome.study_dir}", soft_wrap=True)
+        print_line(_out, f"Test runs: {outcome.test_run}")
+    print_line(_out, f"Study: {outcome.study_dir}")
 
 
 def _progress_line(info: dict[str, Any]) -> None:
     what = "pruned" if info["pruned"] else "scored"
-    _err.print(f"configuration {info['done']}/{info['budget']} {what}: mean gap "
-               f"{100 * info['value']:.3f} % over {info['runs']} runs "
-               f"({info['successes']} successful)", markup=False, highlight=False)
+    print_line(_err, f"configuration {info['done']}/{info['budget']} {what}: mean gap "
+               f"{100 * info['value']:.3f} % over {info['runs']} runs ({info['successes']} successful)")
 
 
 def _value(v: Any) -> str:
@@ -108,8 +108,8 @@ def test_rich_table(table: Any) -> Table:
         paired = ("-" if not math.isfinite(r["better_than_defaults"])
                   else f"{int(r['better_than_defaults'])} / {int(r['worse_than_defaults'])}")
         p = r["wilcoxon_p_vs_defaults"]
-        out.add_row(str(r["configuration"]), str(r["runs"]), f"{r['successes']}/{r['runs']}",
-                    _pct(r["mean_gap"]), _pct(r["median_gap"]), _pct(r["mean_gap_successful"]),
-                    paired, "-" if not math.isfinite(p) else f"{p:.2g}",
-                    _pct(float(r.get("train_mean_gap", math.nan))))
+        out.add_row(*safe_cells([r["configuration"], r["runs"], f"{r['successes']}/{r['runs']}",
+                                 _pct(r["mean_gap"]), _pct(r["median_gap"]), _pct(r["mean_gap_successful"]),
+                                 paired, "-" if not math.isfinite(p) else f"{p:.2g}",
+                                 _pct(float(r.get("train_mean_gap", math.nan)))]))
     return out

@@ -84,8 +84,11 @@ def become_worker(memory_limit_mb: float | None) -> None:
         limit = int(memory_limit_mb * 2**20)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     # fresh stream objects: a lock held by a parent thread at fork time must not block us
-    sys.stdout = io.TextIOWrapper(os.fdopen(1, "wb", closefd=False), line_buffering=True)
-    sys.stderr = io.TextIOWrapper(os.fdopen(2, "wb", closefd=False), line_buffering=True)
+    # ... that never fail on a plugin's text (a lone surrogate in a message or a traceback)
+    sys.stdout = io.TextIOWrapper(os.fdopen(1, "wb", closefd=False), errors="backslashreplace",
+                                  line_buffering=True)
+    sys.stderr = io.TextIOWrapper(os.fdopen(2, "wb", closefd=False), errors="backslashreplace",
+                                  line_buffering=True)
 
 
 def _redirect_output(path: Path | None) -> None:

@@ -1,12 +1,15 @@
 """Planner and world labels: what they may contain, and the file names made from them.
 
 A label is display text, never a path. `validate_label` accepts up to `MAX_LABEL_LENGTH`
-printable characters: letters, marks, digits, punctuation, symbols and single inner spaces of
-any script (Unicode categories L, M, N, P, S and Zs), so `RRT* (range=500)`, `aco/pso` and
-`Tiefsee-Wälder` are fine. It refuses control and format characters (newlines, tabs, NUL, the
-bidirectional overrides that make text read backwards), surrogates, private-use and unassigned
-code points, line and paragraph separators, leading or trailing spaces and an empty label. The
-text is returned in Unicode NFC form, so two spellings of one visible label are one label.
+printable characters: letters, marks, digits, punctuation and symbols of any script (Unicode
+categories L, M, N, P, S) and single inner plain spaces (U+0020), so `RRT* (range=500)`,
+`aco/pso` and `Tiefsee-Wälder` are fine. It refuses control and format characters (newlines,
+tabs, NUL, the bidirectional overrides that make text read backwards), surrogates, private-use
+and unassigned code points, line and paragraph separators, every other space (U+00A0 no-break
+space, U+3000 ideographic space, ...: `a b` and `a<NBSP>b` would be two labels no screen tells
+apart, and one name wherever whitespace is collapsed), leading or trailing spaces and an empty
+label. The text is returned in Unicode NFC form, so two spellings of one visible label are one
+label.
 
 A label becomes a file name only through `label_stem` / `FileNames`:
 
@@ -27,7 +30,7 @@ from __future__ import annotations
 import hashlib
 import re
 import unicodedata
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from bench.errors import ConfigError
 
@@ -52,8 +55,11 @@ def label_problem(text: object) -> str | None:
         return f"must be at most {MAX_LABEL_LENGTH} characters, got {len(text)}"
     for ch in text:
         category = unicodedata.category(ch)
-        if ch == " " or category == "Zs":
+        if ch == " ":
             continue
+        if category == "Zs":
+            return (f"must not contain the character U+{ord(ch):04X} (a space other than U+0020, "
+                    "which looks like one: use a plain space)")
         if not category.startswith(_ALLOWED_CATEGORIES):
             return f"must not contain the character U+{ord(ch):04X} ({_category_name(category)})"
     if text != text.strip():
@@ -99,10 +105,36 @@ def label_stem(label: str) -> str:
     """A safe, unique file stem for `label`: the label itself when plain, else prefix--hash."""
     if is_plain(label):
         return label
-    digest = hashlib.sha256(label.encode("utf-8", "surrogatepass")).hexdigest()[:HASH_DIGITS]
+    digest = _digest(label)
     ascii_text = unicodedata.normalize("NFKD", label).encode("ascii", "ignore").decode()
     prefix = re.sub(r"[^a-z0-9]+", "_", ascii_text.lower()).strip("_")[:PREFIX_MAX].strip("_")
     return f"{prefix}--{digest}" if prefix else f"label--{digest}"
+
+
+def _digest(label: str) -> str:
+    return hashlib.sha256(label.encode("utf-8", "surrogatepass")).hexdigest()[:HASH_DIGITS]
+
+
+def distinct_names(labels: Iterable[str], rename: Callable[[str], str]) -> dict[str, str]:
+    """Each label's name in a format that restricts names (`rename`: whitespace collapsed,
+    control characters escaped, ...), distinct for distinct labels: where `rename` gives two
+    labels one name, each label it changed gets `--` and 10 hex digits of its SHA-256 (`a b`
+    and `a_b` become `a_b--<hash>` and `a_b`); a label `rename` keeps keeps its name."""
+    labels = list(dict.fromkeys(labels))
+    first = {label: rename(label) for label in labels}
+    shared: dict[str, int] = {}
+    for name in first.values():
+        shared[name] = shared.get(name, 0) + 1
+    out: dict[str, str] = {}
+    owner: dict[str, str] = {}
+    for label in labels:
+        name = first[label]
+        if shared[name] > 1 and name != label:
+            name = f"{name}--{_digest(label)}"
+        if name in owner:  # two SHA-256 prefixes agree: refuse rather than merge
+            raise ConfigError(f"labels {owner[name]!r} and {label!r} map to one name {name!r}; rename one")
+        out[label], owner[name] = name, label
+    return out
 
 
 class FileNames:

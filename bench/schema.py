@@ -3,7 +3,8 @@
 The harness, the metrics, the storage and the report all use these declarations, so a column has
 one name, one type and one meaning everywhere, and a run in which every trial failed has exactly
 the dtypes of a successful one. Types are deliberately few and never nullable except floats:
-strings are "" when empty, booleans are False when unknown, counts are 0, and a float without a
+strings are "" when empty (and pass `bench.text.clean_text`: valid Unicode, control characters
+escaped, at most 64 KiB), booleans are False when unknown, counts are 0, and a float without a
 value is NaN (null in Parquet), which keeps pandas dtypes stable whatever the trials did.
 """
 
@@ -13,6 +14,8 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+from bench.text import clean_text
 
 DTYPES = ("string", "int64", "float64", "bool")
 
@@ -34,6 +37,7 @@ class Column:
             raise ValueError(f"column {self.name!r}: dtype must be one of {DTYPES}, got {self.dtype!r}")
         if not isinstance(self.name, str) or not self.name.isidentifier():
             raise ValueError(f"column name {self.name!r} is not an identifier")
+        object.__setattr__(self, "doc", clean_text(str(self.doc)))  # a plugin's text: data
 
     @property
     def missing(self) -> Any:
@@ -50,7 +54,7 @@ class Column:
         if kind == "string":
             if not isinstance(value, str):
                 raise SchemaError(f"{self.name} must be a string, got {type(value).__name__}")
-            return value
+            return clean_text(value)  # valid Unicode, control characters escaped, capped
         if kind == "bool":
             if not isinstance(value, bool):
                 raise SchemaError(f"{self.name} must be True or False, got {value!r:.40}")

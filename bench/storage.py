@@ -21,6 +21,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import tempfile
 import time
@@ -40,6 +41,7 @@ from bench.errors import UsageError
 from bench.identity import file_fingerprint
 from bench.labels import label_stem
 from bench.schema import CORE_COLUMNS, Column, RowSchema, SchemaError
+from bench.text import valid_unicode
 
 if TYPE_CHECKING:
     from bench.world import World
@@ -422,10 +424,24 @@ def loads_line(line: bytes) -> Any:
     return json.loads(line.decode("utf-8"))
 
 
+_ESCAPED_SURROGATE = re.compile(rb"\\u[dD][89a-fA-F]")
+
+
+def load_record(line: bytes) -> Any:
+    """A journal line as `loads_line` reads it, with lone surrogates in its row's strings
+    replaced by U+FFFD: journals written before `bench.text` may hold them (escaped), and
+    Arrow cannot encode them."""
+    record = loads_line(line)
+    if type(record) is dict and type(record.get("row")) is dict and _ESCAPED_SURROGATE.search(line):
+        record["row"] = {valid_unicode(k) if type(k) is str else k: valid_unicode(v) if type(v) is str else v
+                         for k, v in record["row"].items()}
+    return record
+
+
 def _parse_record(line: bytes, schema: RowSchema | None = None, declared: bool = False) -> tuple[dict | None, str]:
     """The record on `line`, or None and why it is not one."""
     try:
-        record = loads_line(line)
+        record = load_record(line)
     except (UnicodeDecodeError, ValueError) as exc:
         return None, f"not JSON ({type(exc).__name__})"
     problem = _record_problem(record, schema, declared)
@@ -782,7 +798,7 @@ def _stream(journal: Path, entries: list[_Entry], schema: RowSchema, runs: _Tabl
     with open(journal, "rb") as fh:
         for entry in entries:
             fh.seek(entry.offset)
-            record = loads_line(fh.read(entry.length))
+            record = load_record(fh.read(entry.length))
             row = record["row"]
             batch.append(row)
             ident = (row["run_key"], row["planner"], row["world"], row["trial"])

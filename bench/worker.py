@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -32,6 +33,7 @@ from bench.schema import RowSchema, SchemaError
 from bench.status import PlanStatus
 from bench.storage import encode_record
 from bench.terrain import read_only
+from bench.text import MAX_TEXT_BYTES, clean_line, clean_text, fits
 from bench.trial import Component, Trial
 
 if TYPE_CHECKING:
@@ -208,7 +210,8 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
     except BaseException as exc:  # a plugin's failure (SystemExit too) is a trial's outcome
         import traceback
 
-        traceback.print_exc()  # into the trial's log
+        with contextlib.suppress(OSError):  # a log full of a flood must not hide the failure
+            traceback.print_exc()  # into the trial's log
         raw = PlanResult.failure(PlanStatus.ERROR, f"planner raised {_oneline(exc)}")
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     jit_span.stop()  # JIT work inside solve: reported, but not planning (bench.jit)
@@ -270,6 +273,7 @@ def _record_row(ctx: TrialContext, problem: Any, result: PlanResult, planned: Pl
     row["gap_to_optimum"] = gap_to_optimum(row["cost"], item.optimum_cost, row["success"])
     message = row.pop("_message")
     row["error"] = "; ".join(m for m in (error or message, *notes) if m)
+    row = {name: _kept_in_log(name, value) for name, value in row.items()}
     try:
         row = ctx.schema.coerce(row)
     except SchemaError as exc:  # a bug of ours or a broken metric declaration: keep the trial
@@ -536,7 +540,8 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
             unknown = sorted(set(values) - set(declared))
             if unknown:
                 raise SchemaError(f"returned undeclared column {unknown[0]!r}")
-            row.update({name: declared[name].coerce(v) for name, v in values.items()})
+            row.update({name: declared[name].coerce(_kept_in_log(f"metric {mid!r} column {name!r}", v))
+                        for name, v in values.items()})
         except KeyboardInterrupt:
             raise
         except BaseException as exc:  # a broken metric plugin (SystemExit too) must not lose the trial
@@ -677,8 +682,29 @@ def _params_json(planner: Planner) -> str:
         return f"<unserialisable: {type(exc).__name__}>"
 
 
+def _kept_in_log(name: str, value: Any) -> Any:
+    """`value`, cut to `MAX_TEXT_BYTES` with a note when it is a longer string: the whole text
+    goes to the trial's log (which the executor cuts to 1 MB), so the row and the journal stay
+    small whatever a planner or metric returns."""
+    if not isinstance(value, str) or fits(value):
+        return value
+    from bench.executor import LOG_CAP_BYTES
+
+    with contextlib.suppress(OSError):  # the log may be full (a flood): the row matters more
+        print(f"--- {name}: the whole text ({len(value):,} characters; cut in the row) ---",
+              file=sys.stderr, flush=True)
+        print(clean_text(value, LOG_CAP_BYTES), file=sys.stderr, flush=True)
+    return clean_text(value, MAX_TEXT_BYTES, "the whole text is in the trial's log")
+
+
 def _oneline(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
+    """An exception as one short line (its text is a plugin's: it may be huge, hostile or
+    even fail to print)."""
+    try:
+        text = " ".join(str(exc)[:2000].split())
+    except Exception:
+        text = "<its text cannot be printed>"
     if len(text) > 500:
         text = text[:500] + "..."
+    text = clean_line(text)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

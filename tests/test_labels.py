@@ -20,6 +20,7 @@ from bench.labels import (
     MAX_LABEL_LENGTH,
     FileNames,
     display_labels,
+    distinct_names,
     is_plain,
     label_stem,
     md_text,
@@ -52,6 +53,7 @@ def test_printable_labels_are_valid(label: str) -> None:
     ("", "empty"), ("x" * (MAX_LABEL_LENGTH + 1), "at most"), ("a\nb", "U+000A"), ("a\tb", "U+0009"),
     ("nul\0", "U+0000"), ("abc\u202edcba", "U+202E"), ("zero\u200bwidth", "U+200B"), (" lead", "space"),
     ("trail ", "space"), ("two  spaces", "two spaces"), ("line\u2028sep", "U+2028"), (42, "string"),
+    ("a\u00a0b", "U+00A0"), ("a\u3000b", "U+3000"), ("thin\u2009space", "U+2009"),
 ])
 def test_bad_labels_are_one_line_config_errors(label: object, why: str) -> None:
     with pytest.raises(ConfigError, match=re.escape(why)) as info:
@@ -86,6 +88,44 @@ def test_the_reported_collisions_are_gone() -> None:
     stems = [names[x] for x in ("tiny.v1", "tiny.v2", "Tiny.V1", "tiny", "TINY", "con")]
     assert len(set(stems)) == 6 and names["tiny"] == "tiny" and names["con"] != "con"
     assert Path(f"table2_{names['tiny.v1']}").with_suffix(".csv").name == f"table2_{names['tiny.v1']}.csv"
+
+
+@given(st.lists(st.text(max_size=12), min_size=1, max_size=20, unique=True))
+def test_distinct_labels_get_distinct_names_in_any_format(labels: list[str]) -> None:
+    for rename in (lambda t: re.sub(r"\s+", "_", t.strip()) or "unknown", lambda t: " ".join(t.split())):
+        names = distinct_names(labels, rename)
+        assert len(set(names.values())) == len(labels)
+        for label in labels:  # a label the format keeps keeps its name; a renamed one starts so
+            assert names[label] == label if rename(label) == label else names[label].startswith(rename(label))
+
+
+def test_a_space_and_a_no_break_space_stay_two_planners_in_the_ompl_export(tmp_path) -> None:
+    """An old results folder (before NBSP was refused) with `a b`, `a<NBSP>b` and `a_b`."""
+    import sqlite3
+
+    from bench.report import export_ompl
+
+    labels = ["a b", "a\u00a0b", "a_b"]
+    folder = _relabelled(write_results(tmp_path / "run", planners=["aco", "rrtstar"], trials=2,
+                                       world_label="w x"), labels)
+    db = export_ompl(folder, "ompl-db", tmp_path / "k.db")
+    conn = sqlite3.connect(db)
+    names = [r[0] for r in conn.execute("SELECT name FROM plannerConfigs ORDER BY id")]
+    assert len(set(names)) == 3 and "a_b" in names and "a b" in names  # changed: a b, a<NBSP>b
+    assert [r[0] for r in conn.execute("SELECT name FROM experiments")] == ["w_x"]
+    counts = conn.execute("SELECT plannerid, COUNT(*) FROM runs GROUP BY plannerid").fetchall()
+    assert sorted(c for _, c in counts) == [2, 2, 2]
+
+
+def test_a_no_break_space_label_is_refused_by_bench_run(tmp_path) -> None:
+    from tests.test_hostile_plugins import PLUGINS, bench
+
+    exp = tmp_path / "e.toml"
+    exp.write_text('trials = 1\n[[planners]]\nid = "t_over"\nlabel = "a\\u00a0b"\n'
+                   '[[worlds]]\nid = "test_hills"\n')
+    proc = bench("--plugin", str(PLUGINS / "faulty.py"), "run", str(exp), "--quiet", cwd=tmp_path)
+    lines = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "U+00A0" in lines[0], proc.stderr
 
 
 def test_display_labels_stay_distinct_when_shortened() -> None:

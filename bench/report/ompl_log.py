@@ -2,7 +2,11 @@
 
 The log grammar is the one `ompl_benchmark_statistics` parses (`ompl/_benchmark_statistics.py`):
 one log per experiment, so one log per world. `solved` is seabench's `success` (exact and
-collision-free), so Planner Arena's success rates equal the report's.
+collision-free), so Planner Arena's success rates equal the report's. A planner's name is its
+label on one line (control characters escaped), an experiment's name one token (whitespace runs
+become `_`); two labels that would share a name (`a b` and `a_b`, or an old folder's `a b` and
+`a<NBSP>b`) get their hash appended (`bench.labels.distinct_names`), since Planner Arena merges
+the runs of one name.
 """
 
 from __future__ import annotations
@@ -21,10 +25,11 @@ import numpy as np
 import pandas as pd
 
 from bench.errors import UsageError
-from bench.labels import FileNames, label_stem
+from bench.labels import FileNames, distinct_names, label_stem
 from bench.report.data import Results, Source, load_results
 from bench.report.stats import shows_currents, shows_scores
 from bench.status import PlanStatus
+from bench.text import clean_line
 
 STATUSES = [s.value for s in PlanStatus]
 FORMATS = ("ompl-log", "ompl-db")
@@ -117,7 +122,12 @@ def _progress_line(samples: pd.DataFrame) -> str:
 
 def _token(text: str) -> str:
     """The parser keeps only the last space-separated token of some header lines."""
-    return re.sub(r"\s+", "_", str(text).strip()) or "unknown"
+    return re.sub(r"\s+", "_", clean_line(str(text)).strip()) or "unknown"
+
+
+def _planner_name(label: str) -> str:
+    """The parser reads a planner's name as its whole line: the label, on one line."""
+    return clean_line(label) or "unknown"
 
 
 def _find(d: dict[str, Any], *keys: str) -> Any:
@@ -148,7 +158,7 @@ def _total_seconds(manifest: dict[str, Any], trials: pd.DataFrame) -> float:
         return float(trials["planning_time_s"].sum(skipna=True))
 
 
-def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> list[str]:
+def _header(world: str, trials: pd.DataFrame, source: Source, setup: str, experiment: str) -> list[str]:
     manifest, config = source.manifest, source.config
     version = _find(manifest, "seabench", "seabench_version", "version") or "0.0.0"
     if isinstance(version, dict):
@@ -165,9 +175,9 @@ def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> lis
         fields = [f for f in dict.fromkeys(trials.get(column, pd.Series(dtype=str)).fillna("").astype(str)) if f]
         if fields:  # " = " separates name and value in the log
             props[name] = " / ".join(fields).replace(" = ", "=")
-    lines = [f"seabench version {_token(version)}", f"Experiment {_token(world)}",
+    lines = [f"seabench version {_token(version)}", f"Experiment {experiment}",
              f"{len(props)} experiment properties"]
-    lines += [f"{k} TEXT = {str(v).replace(chr(10), ' ')}" for k, v in props.items()]
+    lines += [f"{k} TEXT = {clean_line(str(v))}" for k, v in props.items()]
     lines += [f"Running on {_token(_find(manifest, 'host', 'hostname') or 'unknown')}",
               f"Starting at {date}", "<<<|", setup.rstrip("\n"), "|>>>",
               "<<<|", str(_find(manifest, "cpu", "cpuinfo") or "unknown"), "|>>>",
@@ -179,11 +189,11 @@ def _header(world: str, trials: pd.DataFrame, source: Source, setup: str) -> lis
     return lines
 
 
-def _planner_block(planner: str, runs: pd.DataFrame, progress: pd.DataFrame,
+def _planner_block(name: str, runs: pd.DataFrame, progress: pd.DataFrame,
                    properties: list[tuple[str, str, Any]]) -> list[str]:
     params = json.loads(runs["planner_params"].iloc[0] or "{}") if "planner_params" in runs else {}
     settings = [f"{k} = {json.dumps(v)}" for k, v in sorted(params.items())]
-    lines = [" ".join(str(planner).split()) or "unknown", f"{len(settings)} common properties", *settings,
+    lines = [name, f"{len(settings)} common properties", *settings,
              f"{len(properties)} properties for each run"]
     lines += [f"{name} {sql}" for name, sql, _ in properties]
     lines.append(f"{len(runs)} runs")
@@ -202,17 +212,20 @@ def _planner_block(planner: str, runs: pd.DataFrame, progress: pd.DataFrame,
 def ompl_logs(results: Results) -> dict[str, str]:
     """One OMPL benchmark log (text) per world label."""
     logs = {}
+    # distinct labels stay distinct names: Planner Arena groups runs by planner name
+    experiments = distinct_names(map(str, results.world_labels), _token)
+    planner_names = distinct_names(map(str, results.trials["planner"]), _planner_name)
     for world in results.world_labels:
         trials = results.trials[results.trials["world"] == world].sort_values(["planner", "trial"])
         source = next(s for s in results.sources if s.path.name in set(trials["source"])) \
             if len(results.sources) > 1 else results.sources[0]
         setup = json.dumps(source.config, indent=2, sort_keys=True) if source.config else world
-        lines = _header(world, trials, source, setup)
+        lines = _header(world, trials, source, setup, experiments[str(world)])
         planners = list(dict.fromkeys(trials["planner"]))
         lines.append(f"{len(planners)} planners")
         properties = run_properties(trials)
         for planner in planners:
-            lines += _planner_block(planner, trials[trials["planner"] == planner],
+            lines += _planner_block(planner_names[str(planner)], trials[trials["planner"] == planner],
                                     results.progress, properties)
         logs[world] = "\n".join(lines) + "\n"
     return logs

@@ -68,15 +68,16 @@ class SuiteSummary:
     def __rich__(self):
         from rich.console import Group
         from rich.table import Table
-        from rich.text import Text
 
-        table = Table(title=self.title, title_justify="left")
+        from bench.console import safe_cells, safe_text
+
+        table = Table(title=safe_text(self.title), title_justify="left")
         for col in self.strata.columns:
-            table.add_column(_header(col), justify="left" if col == "stratum" else "right")
+            table.add_column(safe_text(_header(col)), justify="left" if col == "stratum" else "right")
         for row in self.strata.itertuples(index=False):
-            table.add_row(*(_cell(v) for v in row))
-        parts = [table, *(Text(r) for r in self.rules)]
-        parts += [Text(f"note: {n}") for n in self.notes]
+            table.add_row(*safe_cells(_cell(v) for v in row))
+        parts = [table, *safe_cells(self.rules)]
+        parts += safe_cells(f"note: {n}" for n in self.notes)
         return Group(*parts)
 
     def text(self) -> str:
