@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 from bench.errors import ConfigError
 from bench.executor import Limits, LocalExecutor, OnRecord, OnTick
 from bench.status import PlanStatus
+from bench.storage import FolderWriteError, write_text_atomic
 from bench.worker import TrialContext, TrialRecord, WorkItem, failure_record
 
 if TYPE_CHECKING:
@@ -47,6 +48,26 @@ class RemoteSpec:
     metric_ids: tuple[str, ...]
     validation_resolution: float
     memory_limit_mb: float | None
+
+
+def check_scheduler(address: str | None) -> None:
+    """A scheduler address that distributed can parse (a known scheme, a host without spaces, a
+    port in 1-65535), checked before any results folder is made; None is a LocalCluster."""
+    if address is None:
+        return
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, location = parse_address(address, strict=True)
+        get_backend(scheme)  # a ValueError naming the known schemes
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = parse_host_port(location, 8786)
+            if not host or any(c.isspace() for c in host) or not 0 < int(port) < 65536:
+                raise ValueError(f"host {host!r}, port {port}")
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"scheduler {address!r} is not a Dask address like tcp://HOST:8786 "
+                          f"({' '.join(str(exc).split())})") from None
 
 
 # -- on a Dask worker -----------------------------------------------------------------------------
@@ -149,7 +170,7 @@ class DaskExecutor:
             try:
                 self._client = distributed.Client(self.scheduler, timeout="20s")
                 return
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:
                 raise ConfigError(f"cannot reach the Dask scheduler {self.scheduler}: {exc}") from None
         self._cluster = distributed.LocalCluster(
             n_workers=self.jobs, threads_per_worker=1, processes=True, memory_limit=0,
@@ -204,12 +225,14 @@ class DaskExecutor:
     def _record(self, item: WorkItem, future: Any) -> TrialRecord:
         try:
             record, log = future.result()
+        except FolderWriteError:  # the worker's disk is full or read-only: stop, resume reruns it
+            raise
         except Exception as exc:  # the Dask worker itself died, or its environment is broken
             status = PlanStatus.CRASH if type(exc).__name__ == "KilledWorker" else PlanStatus.ERROR
             return failure_record(item, self.campaign.schema, status,
                                   f"dask task failed: {type(exc).__name__}: {exc}")
         if log and self.log_dir is not None:
-            (self.log_dir / f"{item.trial.key}.log").write_text(log)
+            write_text_atomic(self.log_dir / f"{item.trial.key}.log", log)
         return record
 
     def close(self) -> None:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import errno
 import faulthandler
 import gc
 import io
@@ -40,7 +39,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
-from bench import jit
+from bench import jit, storage
 from bench.status import PlanStatus
 from bench.worker import TrialContext, TrialRecord, WorkItem, failure_record, run_item
 
@@ -89,12 +88,14 @@ def become_worker(memory_limit_mb: float | None) -> None:
 
 
 def _redirect_output(path: Path | None) -> None:
-    """Point fds 1 and 2 (Python, C extensions, faulthandler) at the trial's log file."""
+    """Point fds 1 and 2 (Python, C extensions, faulthandler) at the trial's log file, opened
+    without following a link (`storage.open_in_run`); a log that cannot be made is a
+    `storage.FolderWriteError`."""
     with contextlib.suppress(OSError, ValueError):
         sys.stdout.flush()
         sys.stderr.flush()
-    target = os.devnull if path is None else path
-    fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
+    fd = os.open(os.devnull, flags) if path is None else storage.open_in_run(path, flags, 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
@@ -102,21 +103,20 @@ def _redirect_output(path: Path | None) -> None:
 
 
 def _close_log(path: Path | None) -> None:
-    """Flush the trial's log; drop it when empty, cut it to LOG_CAP_BYTES when huge."""
+    """Flush the trial's log; drop it when empty, cut it to LOG_CAP_BYTES when huge (through
+    the descriptor it was written by, never by its name again)."""
     with contextlib.suppress(OSError, ValueError):
         sys.stdout.flush()
         sys.stderr.flush()
     if path is None:
         return
-    with contextlib.suppress(OSError):
-        size = path.stat().st_size
+    with contextlib.suppress(OSError, storage.FolderWriteError):
+        size = os.fstat(1).st_size
         if size == 0:
-            path.unlink()
+            storage.remove_in_run(path)
         elif size > LOG_CAP_BYTES:
-            with open(path, "r+b") as fh:
-                fh.truncate(LOG_CAP_BYTES)
-                fh.seek(LOG_CAP_BYTES)
-                fh.write(f"\n[log cut at {LOG_CAP_BYTES} of {size} bytes]\n".encode())
+            os.ftruncate(1, LOG_CAP_BYTES)
+            os.pwrite(1, f"\n[log cut at {LOG_CAP_BYTES} of {size} bytes]\n".encode(), LOG_CAP_BYTES)
 
 
 def _log_path(log_dir: Path | None, item: WorkItem) -> Path | None:
@@ -140,9 +140,17 @@ def _kill_strays() -> None:
 
 def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialContext,
                   log_dir: Path | None) -> bool:
-    """Run one item here and send its record; False when this process should not go on."""
+    """Run one item here and send its record; False when this process should not go on.
+
+    A log that cannot be made, or a trial that met a full or read-only disk, is the results
+    folder's failure, not the trial's: ("unwritable", error) is sent instead of a record, and
+    the campaign stops (a resume runs the trial again)."""
     log = _log_path(log_dir, item)
-    _redirect_output(log)
+    try:
+        _redirect_output(log)
+    except (OSError, storage.FolderWriteError) as exc:
+        conn.send(("unwritable", storage.write_error(log or Path(os.devnull), exc)))
+        return False
 
     current = ["prepare", time.monotonic()]  # the phase and when it began
 
@@ -162,18 +170,19 @@ def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialCon
     jit.CLOCK.on_exit = jit_ended
     try:
         record = run_item(item, ctx, phase)
-    except MemoryError as exc:
-        record = failure_record(item, ctx.schema, PlanStatus.CRASH, f"out of memory: {exc}".strip())
-        keep_going = False  # a heap that ran dry may be fragmented or half-updated
-    except OSError as exc:
-        if exc.errno == errno.ENOSPC:
-            conn.send(("disk_full", str(exc)))
+    except BaseException as exc:
+        if storage.is_unwritable(exc):  # e.g. the log (or the planner's own file) on a full disk
+            conn.send(("unwritable", storage.write_error(f"in a worker running trial {item.trial.key}", exc)))
             return False
-        record = failure_record(item, ctx.schema, PlanStatus.ERROR, f"harness error in the worker: {exc}")
-    except BaseException as exc:  # a plugin that raised SystemExit, or a bug of ours
-        record = failure_record(item, ctx.schema, PlanStatus.ERROR,
-                                f"harness error in the worker: {type(exc).__name__}: {exc}")
-        keep_going = not isinstance(exc, (SystemExit, KeyboardInterrupt))
+        if isinstance(exc, MemoryError):
+            record = failure_record(item, ctx.schema, PlanStatus.CRASH, f"out of memory: {exc}".strip())
+            keep_going = False  # a heap that ran dry may be fragmented or half-updated
+        elif isinstance(exc, OSError):
+            record = failure_record(item, ctx.schema, PlanStatus.ERROR, f"harness error in the worker: {exc}")
+        else:  # a plugin that raised SystemExit, or a bug of ours
+            record = failure_record(item, ctx.schema, PlanStatus.ERROR,
+                                    f"harness error in the worker: {type(exc).__name__}: {exc}")
+            keep_going = not isinstance(exc, (SystemExit, KeyboardInterrupt))
     finally:
         jit.CLOCK.on_enter = jit.CLOCK.on_exit = None
     _close_log(log)
@@ -279,11 +288,6 @@ class _Proc:
         self.conn.close()
         with contextlib.suppress(OSError):
             os.close(self.phases)
-
-
-class DiskFull(OSError):
-    """A worker or the journal ran out of disk space: the campaign stops, nothing is recorded
-    for the trials in flight, and a resume runs them again."""
 
 
 def pair_of(item: WorkItem) -> tuple[str, str]:
@@ -427,9 +431,9 @@ class LocalExecutor:
                 kind, value = proc.conn.recv()
             except (EOFError, OSError):
                 return self._dead(proc)
-            if kind == "disk_full":
+            if kind == "unwritable":  # a storage.FolderWriteError: the campaign stops, resume reruns
                 self._release(proc, keep=False)
-                raise DiskFull(errno.ENOSPC, f"disk full in a worker: {value}")
+                raise value
             self._release(proc, keep=proc.shared and not value.retire_worker)
             if value.prepare_failed:
                 self.broken[pair_of(item)] = (

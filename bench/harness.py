@@ -30,7 +30,7 @@ from bench import storage
 from bench.alarms import alarm
 from bench.currents import build_field
 from bench.errors import ConfigError, UnknownName, UsageError
-from bench.executor import DiskFull, Limits, LocalExecutor, address_space_mb
+from bench.executor import Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
 from bench.identity import file_fingerprint, files_named_in
 from bench.metrics import ALWAYS_RECORDED
@@ -612,8 +612,7 @@ class Runner:
 
     def _executor(self) -> Any:
         exp = self.c.experiment
-        logs = self.run_dir / "logs"
-        logs.mkdir(exist_ok=True)
+        logs = storage.make_folder(self.run_dir / "logs")  # a real folder, not a link
         if self.remote:
             from bench.dask_executor import DaskExecutor
 
@@ -705,10 +704,13 @@ class Runner:
 
     def _drop_empty_logs(self) -> None:
         """Logs of trials killed before they wrote anything (their worker could not clean up)."""
-        for log in (self.run_dir / "logs").glob("*.log"):
-            with contextlib.suppress(OSError):
-                if log.stat().st_size == 0:
-                    log.unlink()
+        logs = self.run_dir / "logs"
+        if logs.is_symlink():  # never looked through (make_folder refused it when the run began)
+            return
+        for log in logs.glob("*.log"):
+            with contextlib.suppress(OSError, UsageError):
+                if log.lstat().st_size == 0:
+                    storage.remove_in_run(log)
 
 
 def _current_arrows(pw: PreparedWorld, start_time_s: float) -> dict[str, np.ndarray]:
@@ -783,11 +785,12 @@ class CampaignInterrupted(KeyboardInterrupt):
 
 
 class CampaignStopped(UsageError):
-    """The campaign could not go on (disk full): what finished is saved, resume runs the rest."""
+    """The campaign could not go on (the results folder cannot be written: full, read-only, a
+    link in it): what finished is saved, resume runs the rest."""
 
     def __init__(self, run_dir: Path, why: str, done: int, total: int):
-        super().__init__(f"{why}; {done} of {total} trials are saved in {run_dir}: free space, "
-                         f"then bench run --resume {run_dir}")
+        super().__init__(f"{why}; {done} of {total} trials are saved in {run_dir}: once that is "
+                         f"fixed, bench run --resume {run_dir} runs the rest")
         self.run_dir = run_dir
 
 
@@ -797,9 +800,10 @@ EXECUTION_KEYS = ("jobs", "executor", "scheduler", "memory_limit_mb")  # do not 
 def check_execution(exp: Experiment) -> None:
     """Problems with where and how trials would run, found before any trial starts."""
     if exp.executor == "dask":
-        from bench.dask_executor import require_distributed
+        from bench.dask_executor import check_scheduler, require_distributed
 
         require_distributed()
+        check_scheduler(exp.scheduler)
     if exp.memory_limit_mb is not None and exp.executor == "local":
         need = address_space_mb() + WORKER_HEADROOM_MB
         if exp.memory_limit_mb < need:
@@ -956,7 +960,7 @@ def _run_locked(campaign: Campaign, run_dir: Path, skip: set[str], on_trial: Any
     except KeyboardInterrupt:
         tables()
         raise CampaignInterrupted(run_dir, done[0] + len(skip), total, runner._guard.received) from None
-    except (DiskFull, storage.DiskFullError) as exc:
+    except storage.FolderWriteError as exc:  # full, read-only, a link: resume runs the rest
         with contextlib.suppress(OSError, UsageError):
             tables()
         raise CampaignStopped(run_dir, str(exc), done[0] + len(skip), total) from None

@@ -16,11 +16,13 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import io
 import itertools
 import json
 import math
 import os
 import platform
+import stat
 import subprocess
 import tempfile
 import time
@@ -30,7 +32,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO, NoReturn
 
 import numpy as np
 import orjson
@@ -39,6 +41,7 @@ import pandas as pd
 from bench.errors import UsageError
 from bench.identity import file_fingerprint
 from bench.labels import label_stem
+from bench.reference import REFERENCES_FILE
 from bench.schema import CORE_COLUMNS, Column, RowSchema, SchemaError
 
 if TYPE_CHECKING:
@@ -72,13 +75,36 @@ class RunLocked(UsageError):
     """Another process holds the results folder's lock."""
 
 
-class DiskFullError(UsageError):
-    """The results folder's file system is full (ENOSPC/EDQUOT): nothing finished is lost, and
-    `bench run --resume` continues once there is space again."""
+class FolderWriteError(UsageError):
+    """A results folder (or an output) cannot be written as bench needs: the disk is full, the
+    file system is read-only, a symbolic link sits where bench writes, the folder is gone. A
+    campaign stops with one line; nothing in flight is recorded, and `bench run --resume` runs
+    it again once the cause is fixed."""
+
+
+class DiskFullError(FolderWriteError):
+    """The results folder's file system is full (ENOSPC/EDQUOT, by blocks or by inodes)."""
+
+
+class ReadOnlyError(FolderWriteError):
+    """The results folder's file system is read-only, or bench may not write there."""
+
+
+class LinkRefused(FolderWriteError):
+    """A symbolic link where bench writes inside a results folder: links are never followed."""
 
 
 _DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 _DISK_FULL_TEXT = ("no space left on device", "disk quota exceeded")
+
+
+def _chain(exc: BaseException | None) -> Iterator[BaseException]:
+    """`exc` and the exceptions it was raised from (`__cause__`, `__context__`), once each."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        yield exc
+        exc = exc.__cause__ or exc.__context__
 
 
 def is_disk_full(exc: BaseException | None) -> bool:
@@ -87,26 +113,53 @@ def is_disk_full(exc: BaseException | None) -> bool:
     Looks at `errno` and, for libraries that drop it (pyarrow), at the message; follows
     `__cause__` and `__context__`. A trial that fails this way must be retried, not recorded.
     """
-    seen: set[int] = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, DiskFullError):
+    for e in _chain(exc):
+        if isinstance(e, DiskFullError):
             return True
-        if isinstance(exc, OSError) and exc.errno in _DISK_FULL_ERRNOS:
+        if isinstance(e, OSError) and e.errno in _DISK_FULL_ERRNOS:
             return True
-        if isinstance(exc, (OSError, MemoryError, RuntimeError)) and any(
-            t in str(exc).lower() for t in _DISK_FULL_TEXT
+        if isinstance(e, (OSError, MemoryError, RuntimeError)) and any(
+            t in str(e).lower() for t in _DISK_FULL_TEXT
         ):
             return True
-        exc = exc.__cause__ or exc.__context__
     return False
 
 
-def _disk_full(path: Path, exc: BaseException) -> DiskFullError:
-    return DiskFullError(
-        f"disk full while writing {path} ({type(exc).__name__}: {exc}); free some space, then "
-        f"`bench run --resume {path.parent}` continues where the run stopped"
+def is_unwritable(exc: BaseException | None) -> bool:
+    """True for a full disk (`is_disk_full`) or a read-only file system (EROFS) anywhere in the
+    chain: the environment failed, not the trial, so the trial is run again, never recorded."""
+    return is_disk_full(exc) or any(
+        isinstance(e, ReadOnlyError) or (isinstance(e, OSError) and e.errno == errno.EROFS)
+        for e in _chain(exc)
     )
+
+
+def write_error(where: str | Path, exc: BaseException) -> BaseException:
+    """The one-line `FolderWriteError` for an OSError met while writing `where` (a path, or
+    words such as "in a worker"); any other exception is returned unchanged."""
+    if isinstance(exc, FolderWriteError):
+        return exc
+    phrase = f"while writing {where}" if isinstance(where, Path) else str(where)
+    if is_disk_full(exc):
+        return DiskFullError(f"disk full {phrase} ({type(exc).__name__}: {exc}); free some space")
+    if not isinstance(exc, OSError):
+        return exc
+    if exc.errno == errno.EROFS:
+        return ReadOnlyError(f"read-only file system {phrase}: make it writable")
+    if exc.errno in (errno.EACCES, errno.EPERM):
+        return ReadOnlyError(f"permission denied {phrase}: bench may not write there")
+    if exc.errno == errno.ELOOP:
+        return LinkRefused(f"a symbolic link {phrase}: bench never writes through links inside "
+                           "a results folder (remove it)")
+    return FolderWriteError(f"{exc.strerror or exc} {phrase}")
+
+
+def _raise_write_error(where: str | Path, exc: BaseException) -> NoReturn:
+    """Re-raise `exc` as its `write_error` (from `exc`), or as itself when it is not one."""
+    err = write_error(where, exc)
+    if err is exc:
+        raise exc
+    raise err from exc
 
 
 # -- small helpers ----------------------------------------------------------------------------------
@@ -126,6 +179,9 @@ def new_run_dir(root: Path, name: str) -> Path:
         except FileExistsError:
             n += 1
             path = root / f"{stamp}-{safe}-{n}"
+        except OSError as exc:  # not a folder, read-only, full: one line, before anything ran
+            err = write_error(path, exc)
+            raise type(err)(f"cannot make a results folder in {root}: {exc.strerror or exc}") from None
 
 
 def _jsonable(value: Any) -> Any:
@@ -147,7 +203,7 @@ def read_json(path: Path) -> Any:
     """A JSON file's content, or None when it is missing or unreadable."""
     try:
         return json.loads(Path(path).read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
 
 
@@ -164,13 +220,114 @@ def encode_record(row: dict[str, Any], path: np.ndarray | None, progress: np.nda
     return (json.dumps(record, allow_nan=False, default=_jsonable) + "\n").encode()
 
 
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):  # not every file system lets a directory be fsynced
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
+# -- writing inside a results folder --------------------------------------------------------------------
+# Nothing bench writes inside a results folder goes through a symbolic link: each folder from the
+# results folder down is opened with O_NOFOLLOW relative to the one above (no window between a
+# check and the use), and the file itself with O_NOFOLLOW. The walk starts at the results folder
+# this process holds the lock of (itself never a link) when the file is in one, else at `folder`
+# when given (opened as named), else at the file's own folder (an output the user named: the
+# folder as named, the file itself not followed).
+_DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY
+_OWNED: set[Path] = set()  # results folders whose RunLock this process (or its parent) holds
+
+
+def _absolute(path: Path) -> Path:
+    return Path(os.path.abspath(path))  # lexical: a link in the path stays a link, to be refused
+
+
+def _start(path: Path, folder: Path | None) -> tuple[int, tuple[str, ...]]:
+    """An fd of the folder the walk to `path` starts from, and the names below it."""
+    path = _absolute(path)
+    owned = [f for f in _OWNED if f in path.parents]
+    if owned:
+        base, strict = max(owned, key=lambda f: len(f.parts)), True
+    else:
+        base, strict = (_absolute(folder) if folder is not None else path.parent), False
+    names = path.relative_to(base).parts
+    if not strict or base.parent == base:
+        return os.open(base, _DIR_FLAGS), names
+    parent = os.open(base.parent, _DIR_FLAGS)
+    try:
+        return _subfolder(parent, base.name, base, create=False), names
+    finally:
+        os.close(parent)
+
+
+def _subfolder(dir_fd: int, name: str, path: Path, create: bool) -> int:
+    """The folder `name` in `dir_fd` (made when missing and `create`): a real folder, not a link."""
+    try:
+        return os.open(name, _DIR_FLAGS | os.O_NOFOLLOW, dir_fd=dir_fd)
+    except FileNotFoundError:
+        if not create:
+            raise
+        with contextlib.suppress(FileExistsError):
+            os.mkdir(name, 0o777, dir_fd=dir_fd)
+        return _subfolder(dir_fd, name, path, create=False)
+    except NotADirectoryError:
+        if stat.S_ISLNK(os.lstat(name, dir_fd=dir_fd).st_mode):
+            raise LinkRefused(f"{path} is a symbolic link inside a results folder: bench never "
+                              "writes through links (remove it)") from None
+        raise FolderWriteError(f"{path} is not a folder: bench needs a folder there") from None
+
+
+@contextlib.contextmanager
+def _folder_fd(path: Path, folder: Path | None = None, create: bool = False) -> Iterator[int]:
+    """An fd of the folder that holds `path`, every folder below the start opened no-follow."""
+    fd, names = _start(path, folder)
+    try:
+        where = _absolute(path)
+        for depth, name in enumerate(names[:-1]):
+            inner = _subfolder(fd, name, where.parents[len(names) - 2 - depth], create)
             os.close(fd)
+            fd = inner
+        yield fd
+    finally:
+        os.close(fd)
+
+
+def _open_at(dir_fd: int, name: str, flags: int, mode: int, path: Path) -> int:
+    try:
+        return os.open(name, flags | os.O_NOFOLLOW, mode, dir_fd=dir_fd)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise LinkRefused(f"{path} is a symbolic link inside a results folder: bench never "
+                              "writes through links (remove it)") from None
+        raise
+
+
+def open_in_run(path: Path, flags: int, mode: int = 0o666, *, folder: Path | None = None) -> int:
+    """`os.open(path, flags, mode)` with no symbolic link followed: not `path` itself, not a
+    folder between it and where the walk starts (see above). Missing folders are not made.
+    Errors are `FolderWriteError`s (`write_error`): full, read-only, a link, not a folder."""
+    path = Path(path)
+    try:
+        with _folder_fd(path, folder) as dir_fd:
+            return _open_at(dir_fd, path.name, flags, mode, path)
+    except OSError as exc:
+        _raise_write_error(path, exc)
+
+
+def make_folder(path: Path, *, folder: Path | None = None) -> Path:
+    """`path` as a real folder (made with its missing parents), never through a link."""
+    path = Path(path)
+    try:
+        with _folder_fd(path, folder, create=True) as dir_fd:
+            os.close(_subfolder(dir_fd, path.name, path, create=True))
+    except OSError as exc:
+        _raise_write_error(path, exc)
+    return path
+
+
+def remove_in_run(path: Path, *, folder: Path | None = None) -> None:
+    """Delete the file `path` (a link is removed, never followed); missing is fine."""
+    path = Path(path)
+    with contextlib.suppress(FileNotFoundError), _folder_fd(path, folder) as dir_fd:
+        os.unlink(path.name, dir_fd=dir_fd)
+
+
+def _fsync_dir(fd: int) -> None:
+    with contextlib.suppress(OSError):  # not every file system lets a directory be fsynced
+        os.fsync(fd)
 
 
 # -- atomic writes ------------------------------------------------------------------------------------
@@ -180,74 +337,122 @@ def temp_path(path: Path) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_write(path: Path) -> Iterator[Path]:
-    """Yield a temporary path to write; on success it is fsynced and renamed over `path`.
+def atomic_write(path: Path, *, folder: Path | None = None) -> Iterator[BinaryIO]:
+    """Yield a binary file to write; on success it is fsynced and renamed over `path`.
 
-    On any failure the temporary file is removed and `path` keeps its old content; a full disk
-    becomes a `DiskFullError` naming the file.
+    The temporary file (`temp_path`) is made fresh (a stale one, or a link in its place, is
+    removed first, never followed); neither it nor `path` nor a folder on the way goes through a
+    link (`open_in_run`, `folder` as there). On any failure the temporary file is removed and
+    `path` keeps its old content; OSErrors become `FolderWriteError`s naming the file.
     """
     path = Path(path)
-    tmp = temp_path(path)
+    tmp = temp_path(path).name
     try:
-        yield tmp
-        _commit(tmp, path)
-    except BaseException as exc:
-        _discard(tmp)
-        if not isinstance(exc, DiskFullError) and is_disk_full(exc):
-            raise _disk_full(path, exc) from exc
+        with _folder_fd(path, folder) as dir_fd:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp, dir_fd=dir_fd)
+            fd = _open_at(dir_fd, tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666, path)
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    yield fh
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.replace(tmp, path.name, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp, dir_fd=dir_fd)
+                raise
+            _fsync_dir(dir_fd)  # so the rename survives a crash
+    except OSError as exc:
+        _raise_write_error(path, exc)
+    except BaseException as exc:  # pyarrow's errors lose the errno but keep the words
+        if is_disk_full(exc):
+            _raise_write_error(path, exc)
         raise
 
 
-def _commit(tmp: Path, path: Path) -> None:
-    """fsync `tmp`, rename it over `path`, fsync the folder (so the rename survives a crash)."""
-    fd = os.open(tmp, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
+def write_bytes_atomic(path: Path, data: bytes, *, folder: Path | None = None) -> None:
+    with atomic_write(path, folder=folder) as fh:
+        fh.write(data)
 
 
-def _discard(tmp: Path) -> None:
-    with contextlib.suppress(OSError):
-        tmp.unlink()
+def write_text_atomic(path: Path, text: str, *, folder: Path | None = None) -> None:
+    write_bytes_atomic(path, text.encode("utf-8"), folder=folder)
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    with atomic_write(path) as tmp:
-        tmp.write_bytes(data)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    write_bytes_atomic(path, text.encode("utf-8"))
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable))
+def write_json_atomic(path: Path, data: Any, *, folder: Path | None = None) -> None:
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable), folder=folder)
 
 
 def cleanup_temp_files(run_dir: Path) -> list[Path]:
     """Delete the temporary files a killed writer left (ours only); call with the lock held."""
     run_dir = Path(run_dir)
     stale = [temp_path(run_dir / name) for name in OWN_FILES]
-    stale += sorted((run_dir / "worlds").glob("*.tmp")) if (run_dir / "worlds").is_dir() else []
+    worlds = run_dir / "worlds"
+    if worlds.is_dir() and not worlds.is_symlink():
+        stale += [worlds / name for name in sorted(os.listdir(worlds)) if name.endswith(".tmp")]
     removed = []
     for tmp in stale:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+        if os.path.lexists(tmp):
+            remove_in_run(tmp, folder=run_dir)
             removed.append(tmp)
     return removed
 
 
+# -- outputs that are not a results folder's own files -----------------------------------------------------
+RESULTS_FILES = frozenset({JOURNAL, LOCK_FILE, *OWN_FILES, REFERENCES_FILE, "suite.toml", "worlds", "logs"})
+_RESULTS_MARKERS = (JOURNAL, LOCK_FILE, "runs.parquet", "manifest.json")  # what makes a results folder
+
+
+def check_output(path: Path) -> Path:
+    """`path`, when an export or a report may write it: never a results folder's own file or
+    folder (journal, tables, config, manifest, schema, lock, references, suite, worlds/, logs/,
+    or their temporaries), wherever links lead. Anything else is a `UsageError`, before
+    anything is written."""
+    target = Path(path).resolve()
+    for folder in target.parents:
+        if any(os.path.lexists(folder / marker) for marker in _RESULTS_MARKERS):
+            first = target.relative_to(folder).parts[0]
+            if first in RESULTS_FILES or first.removesuffix(".tmp") in RESULTS_FILES:
+                raise UsageError(f"{path} is the results folder {folder}'s own {first}: "
+                                 "choose another output (nothing was written)")
+    return Path(path)
+
+
+def output_folder(path: Path) -> Path:
+    """The folder an export or a report writes into, made if missing (`check_output` first):
+    an existing file, or a path that cannot be a folder, is one line."""
+    path = check_output(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{path} is a file, not a folder: choose a folder for the output")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    return path
+
+
+def output_file(path: Path) -> Path:
+    """The file an export writes (atomically, with `atomic_write`): not a results folder's own
+    file (`check_output`), not a folder; its folder is made if missing."""
+    path = check_output(path)
+    if path.is_dir():
+        raise UsageError(f"{path} is a folder: give a file name for the output")
+    output_folder(path.parent)
+    return path
+
+
 # -- the folder lock ------------------------------------------------------------------------------------
 class RunLock:
-    """Exclusive ownership of a results folder (`fcntl.flock` on `bench.lock` inside it).
+    """Exclusive ownership of a results folder: `fcntl.flock` on the folder itself.
 
-    `with RunLock(run_dir):` raises `RunLocked` at once when another process holds it. The lock
-    belongs to the open file, so processes forked while it is held (trial workers) keep the
-    folder locked until they exit too; the kernel drops it when the last of them dies, even on
-    SIGKILL. The file itself stays (removing it would race with a waiting process).
+    `with RunLock(run_dir):` raises `RunLocked` at once when another process holds it. The
+    folder is opened without following a link (a results folder is never one) and the lock
+    held on that open directory, which nothing can delete while it is held: removing
+    `bench.lock` (a courtesy file naming the owner) changes nothing. The lock belongs to the
+    open file, so processes forked while it is held (trial workers) keep the folder locked until
+    they exit too; the kernel drops it when the last of them dies, even on SIGKILL. Where the
+    file system cannot lock a directory (NFS), `bench.lock` is locked instead (docs/storage.md).
     """
 
     def __init__(self, run_dir: Path):
@@ -263,32 +468,69 @@ class RunLock:
         if self._fd is not None:
             return self
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            with _folder_fd(self.run_dir) as parent:  # the folder itself, never a link
+                fd = _subfolder(parent, _absolute(self.run_dir).name, self.run_dir, create=False)
         except FileNotFoundError:
             raise UsageError(f"results folder not found: {self.run_dir}") from None
+        except LinkRefused:
+            raise LinkRefused(f"results folder {self.run_dir} is a symbolic link: pass the folder "
+                              f"itself ({self.run_dir.resolve()})") from None
+        except OSError as exc:
+            _raise_write_error(self.run_dir, exc)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            owner = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
-            os.close(fd)
-            who = f" (pid {owner[0]} on {owner[1]})" if len(owner) >= 2 else ""
-            raise RunLocked(
-                f"results folder {self.run_dir} is in use by another bench process{who}; "
-                "wait for it to finish or stop it, then try again"
-            ) from None
+            fd = self._lock(fd)
         except BaseException:
             os.close(fd)
             raise
-        with contextlib.suppress(OSError):  # the owner's name is a courtesy, not the lock
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()} {platform.node() or 'unknown'} {now_iso()}\n".encode(), 0)
+        with contextlib.suppress(OSError, UsageError):  # the owner's name is a courtesy, not the lock
+            note = open_in_run(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            try:
+                os.write(note, f"{os.getpid()} {platform.node() or 'unknown'} {now_iso()}\n".encode())
+            finally:
+                os.close(note)
         self._fd = fd
+        _OWNED.add(_absolute(self.run_dir))
         return self
+
+    def _lock(self, dir_fd: int) -> int:
+        """Lock the folder (or, on a file system without directory locks, bench.lock): the fd held."""
+        try:
+            fcntl.flock(dir_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return dir_fd
+        except BlockingIOError:
+            self._refuse()
+        except OSError:  # NFS: flock is a POSIX lock there, which needs a file open for writing
+            pass
+        file_fd = open_in_run(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(file_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BaseException as exc:
+            os.close(file_fd)
+            if isinstance(exc, BlockingIOError):
+                self._refuse()
+            raise
+        os.close(dir_fd)
+        return file_fd
+
+    def _refuse(self) -> NoReturn:
+        owner: list[str] = []
+        with contextlib.suppress(OSError, UsageError):
+            fd = open_in_run(self.path, os.O_RDONLY)
+            try:
+                owner = os.read(fd, 200).decode("utf-8", "replace").split()
+            finally:
+                os.close(fd)
+        who = f" (pid {owner[0]} on {owner[1]})" if len(owner) >= 2 else ""
+        raise RunLocked(
+            f"results folder {self.run_dir} is in use by another bench process{who}; "
+            "wait for it to finish or stop it, then try again"
+        )
 
     def release(self) -> None:
         if self._fd is None:
             return
         fd, self._fd = self._fd, None
+        _OWNED.discard(_absolute(self.run_dir))
         with contextlib.suppress(OSError):
             fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
@@ -313,7 +555,7 @@ class Journal:
 
     def __init__(self, run_dir: Path, sync_interval_s: float = 0.05):
         self.path = Path(run_dir) / JOURNAL
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._fd = open_in_run(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             self._repair_tail()
         except BaseException:
@@ -354,9 +596,7 @@ class Journal:
         except OSError as exc:
             with contextlib.suppress(OSError):
                 os.ftruncate(self._fd, start)
-            if is_disk_full(exc):
-                raise _disk_full(self.path, exc) from exc
-            raise
+            _raise_write_error(self.path, exc)
 
     def append(self, row: dict[str, Any], path: np.ndarray | None, progress: pd.DataFrame | None) -> None:
         if progress is not None and "checks" not in progress.columns:
@@ -574,7 +814,7 @@ def completed_keys(run_dir: Path, retry: Callable[[dict[str, Any]], bool] | None
 # -- schema -----------------------------------------------------------------------------------------------
 def write_schema(run_dir: Path, schema: RowSchema) -> None:
     """Record the campaign's row schema (`schema.json`), which types every table column."""
-    write_json_atomic(Path(run_dir) / SCHEMA_FILE, schema.to_json())
+    write_json_atomic(Path(run_dir) / SCHEMA_FILE, schema.to_json(), folder=run_dir)
 
 
 def read_schema(run_dir: Path) -> RowSchema | None:
@@ -665,22 +905,13 @@ def _arrow_column(col: Column, values: list[Any], inferred: bool) -> Any:
 
 
 class _TableWriter:
-    """One Parquet file written in row groups into its temporary file; `commit` makes it real."""
+    """One Parquet file written in row groups into an open (atomic) file."""
 
-    def __init__(self, path: Path, arrow_schema: Any):
+    def __init__(self, fh: BinaryIO, arrow_schema: Any):
         import pyarrow.parquet as pq
 
-        self.path, self.tmp, self.schema = path, temp_path(path), arrow_schema
-        self.writer = pq.ParquetWriter(self.tmp, arrow_schema)
-
-    def commit(self) -> None:
-        self.writer.close()
-        _commit(self.tmp, self.path)
-
-    def abort(self) -> None:
-        with contextlib.suppress(Exception):
-            self.writer.close()
-        _discard(self.tmp)
+        self.schema = arrow_schema
+        self.writer = pq.ParquetWriter(fh, arrow_schema)
 
 
 def _ident_schema(names: list[str], floats: tuple[str, ...]) -> Any:
@@ -711,30 +942,30 @@ def write_tables(run_dir: Path, out_dir: Path | None = None, schema: RowSchema |
         base, declared = _journal_schema(run_dir)
     entries, final = _index(run_dir, base, declared)
     writers: list[_TableWriter] = []
-    csv_tmp = temp_path(out / "runs.csv")
-    try:
-        paths = _TableWriter(out / "paths.parquet", _ident_schema(PATH_COLUMNS, ("x", "y", "z")))
-        writers.append(paths)
-        progress = _TableWriter(out / "progress.parquet", _ident_schema(PROGRESS_COLUMNS, PROGRESS_FIELDS))
-        writers.append(progress)
-        runs = _TableWriter(out / "runs.parquet", final.arrow())
-        writers.append(runs)
-        with open(csv_tmp, "w", encoding="utf-8", newline="") as csv:
+    with contextlib.ExitStack() as files:  # committed in reverse: runs.parquet last, the one readers trust
+
+        def table(name: str) -> BinaryIO:
+            return files.enter_context(atomic_write(out / name, folder=out))
+
+        try:
+            runs = _TableWriter(table("runs.parquet"), final.arrow())
+            writers.append(runs)
+            csv = io.TextIOWrapper(table("runs.csv"), encoding="utf-8", newline="", write_through=True)
+            progress = _TableWriter(table("progress.parquet"), _ident_schema(PROGRESS_COLUMNS, PROGRESS_FIELDS))
+            writers.append(progress)
+            paths = _TableWriter(table("paths.parquet"), _ident_schema(PATH_COLUMNS, ("x", "y", "z")))
+            writers.append(paths)
             _stream(run_dir / JOURNAL, entries, final, runs, paths, progress, csv)
             if not entries:
                 pd.DataFrame(columns=final.names).to_csv(csv, index=False)
-        paths.commit()
-        progress.commit()
-        _commit(csv_tmp, out / "runs.csv")
-        runs.commit()  # last: runs.parquet is the table readers trust
-    except BaseException as exc:
-        for writer in writers:
-            writer.abort()
-        for name in TABLES:  # also a file whose writer failed while it was being created
-            _discard(temp_path(out / name))
-        if not isinstance(exc, DiskFullError) and is_disk_full(exc):
-            raise _disk_full(out / "runs.parquet", exc) from exc
-        raise
+            csv.detach()  # the binary file stays open for its commit
+            while writers:
+                writers.pop().writer.close()  # the footer: a full disk here drops the file too
+        except BaseException:
+            for writer in writers:
+                with contextlib.suppress(Exception):
+                    writer.writer.close()
+            raise
     return len(entries)
 
 
@@ -820,8 +1051,7 @@ def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
                extra: dict[str, np.ndarray] | None = None) -> Path:
     """worlds/<stem>.npz and .json, atomically; the stem is `bench.labels.label_stem(label)`.
     `extra` arrays go into the .npz too (the harness saves the current arrows there)."""
-    folder = Path(run_dir) / "worlds"
-    folder.mkdir(exist_ok=True)
+    folder = make_folder(Path(run_dir) / "worlds", folder=run_dir)
     stem = label_stem(label)
     hf = world.heightfield
     npz = folder / f"{stem}.npz"
@@ -829,13 +1059,13 @@ def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
     if world.geo is not None:  # so the report can draw a graticule without the data file
         geo = world.geo
         arrays[GEO_FRAME] = np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset], dtype=float)
-    with atomic_write(npz) as tmp, open(tmp, "wb") as fh:
+    with atomic_write(npz, folder=run_dir) as fh:
         np.savez_compressed(
             fh,
             x=hf.x, y=hf.y, z=hf.z, bounds=world.bounds, start=world.start, goal=world.goal,
             lattice_spacing=world.lattice_spacing, **arrays,
         )
-    write_json_atomic(folder / f"{stem}.json", {**summary, "label": label})
+    write_json_atomic(folder / f"{stem}.json", {**summary, "label": label}, folder=run_dir)
     return npz
 
 

@@ -30,7 +30,7 @@ from bench.reference import gap_to_optimum
 from bench.result import PROGRESS_CHECKS, PROGRESS_COLUMNS, PlanResult
 from bench.schema import RowSchema, SchemaError
 from bench.status import PlanStatus
-from bench.storage import encode_record
+from bench.storage import encode_record, is_unwritable, write_error
 from bench.terrain import read_only
 from bench.trial import Component, Trial
 
@@ -206,6 +206,8 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
     except KeyboardInterrupt:
         raise
     except BaseException as exc:  # a plugin's failure (SystemExit too) is a trial's outcome
+        if is_unwritable(exc):  # a full or read-only disk is the campaign's, not the planner's
+            raise
         import traceback
 
         traceback.print_exc()  # into the trial's log
@@ -295,7 +297,8 @@ def _isolated_row(record: Callable[[], tuple[dict[str, Any], bytes]], trial: Tri
         try:
             data = pickle.dumps(("ok", record()))
         except BaseException as exc:
-            data = pickle.dumps(("raised", _oneline(exc)))
+            data = pickle.dumps(("unwritable", write_error("while recording a trial", exc))
+                                if is_unwritable(exc) else ("raised", _oneline(exc)))
         with contextlib.suppress(OSError), os.fdopen(write_end, "wb") as out:
             out.write(data)
         os._exit(0)
@@ -323,6 +326,8 @@ def _isolated_row(record: Callable[[], tuple[dict[str, Any], bytes]], trial: Tri
         name = signal.Signals(-code).name if -code in signal.Signals._value2member_map_ else str(-code)
         death = f"died from signal {name}" if code < 0 else f"exited with code {code}"
         return _failure_line(trial, item, schema, PlanStatus.CRASH, f"{what}: its process {death}")
+    if kind == "unwritable":  # a full or read-only disk: the campaign stops, a resume reruns it
+        raise value
     if kind == "raised":
         return _failure_line(trial, item, schema, PlanStatus.ERROR, f"{what} failed: {value}")
     return value
@@ -358,6 +363,8 @@ def _prepare(ctx: TrialContext, trial: Trial, world: World, template: Planner) -
     except KeyboardInterrupt:
         raise
     except BaseException as exc:
+        if is_unwritable(exc):  # a full or read-only disk is the campaign's, not the planner's
+            raise
         import traceback
 
         traceback.print_exc()
@@ -540,6 +547,8 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
         except KeyboardInterrupt:
             raise
         except BaseException as exc:  # a broken metric plugin (SystemExit too) must not lose the trial
+            if is_unwritable(exc):
+                raise
             notes.append(f"metric {mid!r} failed: {_oneline(exc)}")
             row.update({c.name: c.missing for c in spec.columns})
     return row, notes, path

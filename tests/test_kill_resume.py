@@ -198,3 +198,80 @@ def test_disk_full_mid_campaign_stops_cleanly_and_resume_completes(tmp_path, sma
     final = load_trials(run_dir)[COMPARED].sort_values("run_key").reset_index(drop=True)
     expected = load_trials(ref_dir)[COMPARED].sort_values("run_key").reset_index(drop=True)
     pd.testing.assert_frame_equal(final, expected)
+
+
+def test_a_deleted_lock_file_does_not_let_a_second_process_in(tmp_path):
+    """Deleting bench.lock while a run owns the folder: a resume is still refused, one line,
+    and no trial runs twice."""
+    proc = _start(tmp_path, "--planner-param", "t_sleep.seconds=1.9", "--trials", "20")  # 20 s at least
+    run_dir = _wait_for(tmp_path, proc, 3)
+    (run_dir / "bench.lock").unlink()
+    second = subprocess.run(bench_run_cmd("--resume", str(run_dir), "--quiet"), env=bench_env(),
+                            capture_output=True, text=True, timeout=120)
+    assert proc.poll() is None, "the first run ended before the second tried: nothing was tested"
+    lines = [x for x in second.stderr.splitlines() if x.strip()]
+    assert second.returncode == 2 and len(lines) == 1 and "in use by another bench process" in lines[0], second.stderr
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    keys = _journal_keys(run_dir)
+    assert len(keys) == len(set(keys)) == 60  # nothing ran twice
+
+
+@pytest.fixture
+def few_inodes(tmp_path):
+    """A tmpfs of 64 MB but 400 inodes (root needed; skipped where it cannot be mounted)."""
+    mount = tmp_path / "inodes"
+    mount.mkdir()
+    try:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64m,nr_inodes=400", "tmpfs", str(mount)],
+                              capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError) as exc:
+        pytest.skip(f"cannot mount a tmpfs here: {exc}")
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+
+
+def _take_inodes_until_exit(folder: Path, proc: subprocess.Popen) -> list[Path]:
+    """Every free inode, as empty files, and each one freed (a log dropped) as it frees, until
+    `proc` exits: its workers cannot create their logs any more."""
+    taken: list[Path] = []
+    while proc.poll() is None:
+        path = folder / f"inode-{len(taken)}"
+        try:
+            path.touch(exist_ok=False)
+            taken.append(path)
+        except OSError:
+            time.sleep(0.002)
+    return taken
+
+
+def test_no_free_inode_mid_campaign_stops_cleanly_and_resume_completes(tmp_path, few_inodes):
+    """Workers that cannot create their log file: one line, exit 2, no trial recorded as a
+    crash or as 'not run'; the resume runs what is missing and equals an uninterrupted run."""
+    reference = subprocess.run(bench_run_cmd(*CAMPAIGN, "--results-dir", str(tmp_path / "ref")),
+                               env=bench_env(), capture_output=True, text=True, timeout=180)
+    assert reference.returncode == 0, reference.stderr
+    (ref_dir,) = (tmp_path / "ref").iterdir()
+    proc = _start(few_inodes)
+    run_dir = _wait_for(few_inodes, proc, 4)
+    taken = _take_inodes_until_exit(few_inodes, proc)
+    out, err = proc.communicate(timeout=120)
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "disk full" in lines[0] and "--resume" in lines[0], err
+    before = _journal_keys(run_dir)
+    statuses = [json.loads(line)["row"]["status"] for line in (run_dir / "trials.jsonl").read_text().splitlines()]
+    assert 4 <= len(before) <= 24 and not {"crash", "error"} & set(statuses)
+    for path in taken:
+        path.unlink()
+    resumed = subprocess.run(bench_run_cmd("--resume", str(run_dir), "--quiet"), env=bench_env(),
+                             capture_output=True, text=True, timeout=180)
+    assert resumed.returncode == 0, resumed.stderr
+    keys = _journal_keys(run_dir)
+    assert len(keys) == len(set(keys)) == 24 and keys[: len(before)] == before
+    final = load_trials(run_dir)[COMPARED].sort_values("run_key").reset_index(drop=True)
+    expected = load_trials(ref_dir)[COMPARED].sort_values("run_key").reset_index(drop=True)
+    pd.testing.assert_frame_equal(final, expected)

@@ -23,9 +23,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bench import storage
+from bench import Planner, PlannerCapabilities, PlanResult, PlanStatus, storage
 from bench.errors import UsageError
+from bench.executor import Limits, LocalExecutor
+from bench.problem import Budget
 from bench.schema import RowSchema
+from bench.trial import Component, Trial
+from bench.worker import TrialContext, WorkItem
 from tests.conftest import hill_world
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -280,8 +284,8 @@ def test_tables_hold_every_value_of_the_journal(tmp_path: Path) -> None:
 def test_a_failed_atomic_write_keeps_the_old_file(tmp_path: Path) -> None:
     target = tmp_path / "config.json"
     storage.write_json_atomic(target, {"v": 1})
-    with pytest.raises(RuntimeError), storage.atomic_write(target) as tmp:
-        tmp.write_text("half")
+    with pytest.raises(RuntimeError), storage.atomic_write(target) as fh:
+        fh.write(b"half")
         raise RuntimeError("killed here")
     assert json.loads(target.read_text()) == {"v": 1}
     assert not storage.temp_path(target).exists()
@@ -455,3 +459,220 @@ def test_row_schema_round_trips_through_schema_json(tmp_path: Path) -> None:
     (tmp_path / storage.SCHEMA_FILE).write_text("{broken")
     with pytest.warns(storage.JournalWarning, match="inferred"):
         assert storage.read_schema(tmp_path) is None
+
+
+# -- no write inside a results folder follows a link ------------------------------------------------------
+SECRET = b"a file outside the results folder\n"
+
+
+def _outside(tmp_path: Path) -> Path:
+    target = tmp_path / "outside" / "secret.txt"
+    target.parent.mkdir(exist_ok=True)
+    target.write_bytes(SECRET)
+    return target
+
+
+def _append_one(run_dir: Path) -> None:
+    journal = storage.Journal(run_dir)
+    try:
+        journal.append(_row(1), None, None)
+    finally:
+        journal.close()
+
+
+PLANTED = {  # the link bench would write through -> what writes there
+    storage.LOCK_FILE: lambda run: storage.RunLock(run).acquire().release(),
+    "config.json.tmp": lambda run: storage.write_json_atomic(run / "config.json", {"v": 1}),
+    "schema.json.tmp": lambda run: storage.write_schema(run, storage.default_schema()),
+    "runs.parquet.tmp": storage.write_tables,
+    "runs.csv.tmp": storage.write_tables,
+    "out/paths.parquet.tmp": lambda run: storage.write_tables(run, run / "out"),
+    storage.JOURNAL: _append_one,
+    "worlds/hills.npz.tmp": lambda run: storage.save_world(run, "hills", hill_world(), {}),
+    "worlds/hills.json.tmp": lambda run: storage.save_world(run, "hills", hill_world(), {}),
+}
+
+
+@pytest.mark.parametrize("name", list(PLANTED))
+def test_a_link_planted_where_bench_writes_is_never_followed(tmp_path: Path, name: str) -> None:
+    """A symbolic link in a results folder (bench.lock, a temporary file, the journal) would
+    make bench (as root) overwrite or truncate its target: the target stays as it was."""
+    run_dir = _write_journal(tmp_path / "run", [_line(_record(0))])
+    target = _outside(tmp_path)
+    link = run_dir / name
+    link.parent.mkdir(parents=True, exist_ok=True)
+    link.unlink(missing_ok=True)
+    link.symlink_to(target)
+    with contextlib.suppress(storage.LinkRefused):  # refused, or the link replaced: never followed
+        PLANTED[name](run_dir)
+    assert target.read_bytes() == SECRET
+
+
+@pytest.mark.parametrize("sub", ["worlds", "logs", "tables"])
+def test_a_linked_folder_inside_a_results_folder_is_refused(tmp_path: Path, sub: str) -> None:
+    run_dir = _write_journal(tmp_path / "run", [_line(_record(0))])
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (run_dir / sub).symlink_to(outside, target_is_directory=True)
+    with storage.RunLock(run_dir):
+        with pytest.raises(storage.LinkRefused, match=f"{sub} is a symbolic link") as info:
+            if sub == "worlds":
+                storage.save_world(run_dir, "hills", hill_world(), {})
+            else:
+                storage.make_folder(run_dir / sub)
+        assert "\n" not in str(info.value)
+        with pytest.raises(storage.LinkRefused):  # and no file below it, however it is named
+            storage.open_in_run(run_dir / sub / "k.log", os.O_WRONLY | os.O_CREAT)
+    assert not list(outside.iterdir())
+
+
+def test_a_results_folder_that_is_a_link_is_refused(tmp_path: Path) -> None:
+    run_dir = _write_journal(tmp_path / "run", [_line(_record(0))])
+    link = tmp_path / "link"
+    link.symlink_to(run_dir, target_is_directory=True)
+    with pytest.raises(storage.LinkRefused, match="is a symbolic link: pass the folder itself"):
+        storage.RunLock(link).acquire()
+    with storage.RunLock(run_dir) as lock:  # the folder itself is fine
+        assert lock.held
+
+
+def test_deleting_the_lock_file_does_not_free_the_folder(tmp_path: Path) -> None:
+    """The lock is the open folder itself: deleting or replacing bench.lock changes nothing."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    with storage.RunLock(run_dir):
+        (run_dir / storage.LOCK_FILE).unlink()
+        _, answer = _in_child(_try_lock(run_dir))
+        assert answer.startswith("refused: ") and "in use by another bench process" in answer, answer
+        (run_dir / storage.LOCK_FILE).write_text("not a lock\n")
+        _, answer = _in_child(_try_lock(run_dir))
+        assert answer.startswith("refused: ") and "\n" not in answer, answer
+    assert _in_child(_try_lock(run_dir))[1] == "acquired"
+
+
+# -- a worker that cannot write its log ------------------------------------------------------------------------
+class _Prints(Planner):
+    capabilities = PlannerCapabilities(counts_iterations=False)
+
+    def solve(self, problem, ptc):
+        print("planning")
+        return PlanResult(PlanStatus.FAILED, message="no path")
+
+
+def _run_logged(log_dir: Path, n: int = 3) -> tuple[list, list[str]]:
+    world = hill_world()
+    ctx = TrialContext(RowSchema.with_metrics([]), [], 50.0, {"hills": world}, {"p": _Prints()})
+    items = [WorkItem(Trial(Component("hills"), Component("p"), i + 1, i, Budget(1.0))) for i in range(n)]
+    got: list = []
+    executor = LocalExecutor(ctx, 1, lambda _: Limits(5, 5, 5), lambda _: False, None, log_dir)
+    try:
+        executor.run(items, got.append)
+    finally:
+        executor.shutdown()
+    return got, [item.trial.key for item in items]
+
+
+def test_a_log_that_cannot_be_made_stops_the_run_instead_of_recording_a_crash(tmp_path: Path) -> None:
+    """A worker that cannot open its log (here: a link in its place, then a missing folder) is
+    the results folder's failure: one line, and no trial recorded as a crash."""
+    logs = tmp_path / "run" / "logs"
+    logs.mkdir(parents=True)
+    got, keys = _run_logged(logs, 1)
+    assert [r.row["status"] for r in got] == ["failed"]
+    assert (logs / f"{keys[0]}.log").read_text() == "planning\n"  # the log, through its descriptor
+    target = _outside(tmp_path)
+    (logs / f"{keys[0]}.log").unlink()
+    (logs / f"{keys[0]}.log").symlink_to(target)
+    with pytest.raises(storage.LinkRefused, match=f"{keys[0]}.log is a symbolic link") as info:
+        _run_logged(logs)
+    assert target.read_bytes() == SECRET and "\n" not in str(info.value)
+    with pytest.raises(storage.FolderWriteError):
+        _run_logged(tmp_path / "gone" / "logs")
+
+
+@pytest.fixture
+def read_only_disk(tmp_path: Path):
+    """A tmpfs holding a results folder, then made read-only (root needed; skipped otherwise)."""
+    mount = tmp_path / "ro"
+    mount.mkdir()
+    try:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mount)],
+                              capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError) as exc:
+        pytest.skip(f"cannot mount a tmpfs here: {exc}")
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
+    try:
+        _write_journal(mount / "run", [_line(_record(0))])
+        (mount / "run" / "logs").mkdir()
+        storage.write_json_atomic(mount / "run" / "config.json", {"v": 1})
+        subprocess.run(["mount", "-o", "remount,ro", str(mount)], check=True, capture_output=True, timeout=10)
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+
+
+def test_a_read_only_file_system_is_one_line_and_nothing_is_recorded(read_only_disk: Path) -> None:
+    run_dir = read_only_disk / "run"
+    for write in (lambda: storage.new_run_dir(read_only_disk, "x"),
+                  lambda: storage.write_json_atomic(run_dir / "config.json", {"v": 2}),
+                  lambda: storage.Journal(run_dir),
+                  lambda: storage.write_tables(run_dir)):
+        with pytest.raises(storage.ReadOnlyError, match="(?i)read-only file system") as info:
+            write()
+        assert "\n" not in str(info.value) and storage.is_unwritable(info.value)
+    assert json.loads((run_dir / "config.json").read_text()) == {"v": 1}
+    with pytest.raises(storage.ReadOnlyError):  # a worker cannot make its log: no crash recorded
+        _run_logged(run_dir / "logs")
+
+
+@pytest.fixture
+def few_inodes(tmp_path: Path):
+    """A tmpfs of plenty of blocks but 64 inodes (root needed; skipped otherwise)."""
+    mount = tmp_path / "inodes"
+    mount.mkdir()
+    try:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m,nr_inodes=64", "tmpfs", str(mount)],
+                              capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError) as exc:
+        pytest.skip(f"cannot mount a tmpfs here: {exc}")
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+
+
+def _take_inodes(folder: Path) -> list[Path]:
+    """Every free inode of the file system `folder` is on, as empty files."""
+    taken = []
+    with contextlib.suppress(OSError):
+        while True:
+            path = folder / f"inode-{len(taken)}"
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
+            taken.append(path)
+    return taken
+
+
+def test_no_free_inode_is_a_full_disk_that_loses_nothing(few_inodes: Path) -> None:
+    """Workers that cannot create their log (no inode left) stop the run as a full disk: no
+    trial recorded as a crash; the journal takes records (no inode needed) and the old files stay."""
+    run_dir = few_inodes / "run"
+    (run_dir / "logs").mkdir(parents=True)
+    storage.write_json_atomic(run_dir / "config.json", {"v": 1})
+    journal = storage.Journal(run_dir, sync_interval_s=0.0)
+    taken = _take_inodes(few_inodes)
+    assert taken and os.statvfs(few_inodes).f_ffree == 0
+    with pytest.raises(storage.DiskFullError, match="disk full") as info:
+        _run_logged(run_dir / "logs")
+    assert "\n" not in str(info.value)
+    with pytest.raises(storage.DiskFullError):
+        storage.write_json_atomic(run_dir / "config.json", {"v": 2})
+    assert json.loads((run_dir / "config.json").read_text()) == {"v": 1}
+    journal.append(_row(0), np.zeros((3, 3)), None)
+    journal.close()
+    for path in taken:
+        path.unlink()
+    assert [r["row"]["run_key"] for r in storage.read_journal(run_dir)] == ["k0000000"]
+    assert storage.write_tables(run_dir) == 1 and not list(run_dir.rglob("*.tmp"))

@@ -119,8 +119,10 @@ def save_suite(suite: Suite, path: str | Path) -> Path:
     path = Path(path)
     if path.suffix != ".toml":
         raise SuiteError(f"suite files are TOML: name it {path.with_suffix('.toml').name}")
+    from bench.storage import write_bytes_atomic
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(dumps_suite(suite).encode("utf-8"))
+    write_bytes_atomic(path, dumps_suite(suite).encode("utf-8"))  # whole, and never through a link
     return path
 
 
@@ -213,6 +215,8 @@ def load_suite(path: str | Path) -> Suite:
         raise SuiteError(f"suite file not found: {path}") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SuiteError(f"{path} is not a readable TOML suite file: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise SuiteError(f"{path}: arrays or tables nested too deeply to be a suite") from None
     return suite_from_dict(data, str(path))
 
 
