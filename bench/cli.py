@@ -186,8 +186,8 @@ def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
         raise UsageError(f"cannot resume {resume}: no config.json there")
     try:
         data = json.loads(config.read_text())
-    except ValueError as exc:
-        raise UsageError(f"cannot resume {resume}: config.json is not valid JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:
+        raise UsageError(f"cannot resume {resume}: config.json is not valid JSON ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise UsageError(f"cannot resume {resume}: config.json does not hold an experiment")
     for record in ("resolved", "inputs"):  # the harness's records: what it resolved to, and read

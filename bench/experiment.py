@@ -211,6 +211,8 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise ConfigError(f"value nested too deeply: {text[:40]}...") from None
 
 
 def parse_assignments(items: list[str], what: str) -> dict[str, Any]:
@@ -277,7 +279,30 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         raise ConfigError(f"experiment file not found: {file}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ConfigError(f"{file}: arrays or tables nested too deeply to be an experiment") from None
+    except OSError as exc:  # a folder, unreadable
+        raise ConfigError(f"cannot read experiment file {file}: {exc.strerror or exc}") from None
+    depth = nesting_depth(data)
+    if depth > MAX_NESTING:
+        raise ConfigError(f"{file}: values nested {depth} deep; an experiment needs at most {MAX_NESTING}")
     return experiment_from_dict(data, default_name=file.stem)
+
+
+MAX_NESTING = 32  # arrays and tables inside each other: an experiment needs about 5
+
+
+def nesting_depth(value: Any) -> int:
+    """How deeply lists and dicts nest in `value` (a scalar is 0), without recursion."""
+    deepest, todo = 0, [(value, 0)]
+    while todo:
+        item, depth = todo.pop()
+        if isinstance(item, dict):
+            item = list(item.values())
+        if isinstance(item, (list, tuple)):
+            deepest = max(deepest, depth + 1)
+            todo.extend((child, depth + 1) for child in item)
+    return deepest
 
 
 def experiment_from_dict(data: dict[str, Any], default_name: str = "run") -> Experiment:

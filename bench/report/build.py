@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import html
 import json
-import os
 import re
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from bench.labels import FileNames, label_stem, md_text
 from bench.report import figures, interactive, tables
 from bench.report.data import Results, load_results
 from bench.report.stats import compare, shows_currents, shows_scores, summarise
+from bench.storage import check_output, output_folder, write_text_atomic
 
 METHODS = (
     "A trial succeeds when its status is `exact` and the harness's independent FCL check found the "
@@ -118,7 +118,7 @@ def _world_section(page: _Page, results: Results, world: str, out: Path,
     caption = (f"Table 2 on {world}: path length (km) per trial; a failed trial shows its status, "
                f"and Average is over successful trials; cost optimised: {figures.cost_optimised(here)}; "
                f"{tables.limits_note(here)}")
-    tables.write_table(numeric, shown, out / "tables" / f"table2_{name}", caption)
+    tables.write_table(numeric, shown, out / "tables" / f"table2_{name}", caption, folder=out)
     page.table(shown, f"table2-{name}", caption)
     caption = (f"Summary on {world} (Flyable: trials whose path reaches the goal, is "
                "collision-free and passes the flyability check, of all trials; travel time and "
@@ -132,7 +132,7 @@ def _world_section(page: _Page, results: Results, world: str, out: Path,
                    f"Pairwise comparison of path length on {world} (Holm-corrected; {PAIRS_NOTE})")
     if not figures_too:
         return
-    pngs = figures.write_figures(results, world, out / "figures", name)
+    pngs = figures.write_figures(results, world, out / "figures", name, report_dir=out)
     for key, fig in interactive.world_figures(results, world).items():
         div = fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"fig-{key}-{name}",
                           config={"displaylogo": False, "responsive": True})
@@ -227,11 +227,14 @@ def _cross_problem_section(page: _Page, results: Results, suite: Any, out: Path)
 
 def build_report(results_dirs: list[Path], out_dir: Path | None = None) -> Path:
     """Write report.html, report.md, tables (CSV + LaTeX) and figures (PNG + SVG) into out_dir
-    (default: the first results dir); return the path of report.html."""
+    (default: the first results dir); return the path of report.html. `out_dir` is a folder
+    (made if missing), never a results folder's own file (`storage.output_folder`); every file
+    is written atomically and no link is followed inside it (`storage.atomic_write`)."""
     results_dirs = [Path(d) for d in results_dirs]
+    if out_dir is not None:
+        check_output(Path(out_dir))  # before the (slow) read: nothing is written to a bad path
     results = load_results(results_dirs)
-    out = Path(out_dir) if out_dir is not None else results_dirs[0]
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(Path(out_dir) if out_dir is not None else results_dirs[0])
     summary = summarise(results.trials)
     pairs = compare(results.trials)
     title = "seabench comparison report"
@@ -253,21 +256,14 @@ def build_report(results_dirs: list[Path], out_dir: Path | None = None) -> Path:
                        figures_too=suite is None)
     tables.write_table(summary.set_index(["world", "planner"]),
                        tables.summary_display(summary, shows_currents(results.trials)),
-                       out / "tables" / "summary", "Summary per planner and world")
+                       out / "tables" / "summary", "Summary per planner and world", folder=out)
     if not pairs.empty:
         tables.write_table(pairs.set_index(["world", "planner_a", "planner_b"]),
                            tables.pairwise_display(pairs), out / "tables" / "pairwise",
-                           f"Pairwise comparisons of path length (Holm-corrected; {PAIRS_NOTE})")
+                           f"Pairwise comparisons of path length (Holm-corrected; {PAIRS_NOTE})", folder=out)
     page.heading(2, "Provenance", "provenance")
     page.table(_provenance(results), "provenance", "Results folders")
-    _write_text(out / "report.md", "\n".join(page.md))
+    write_text_atomic(out / "report.md", "\n".join(page.md), folder=out)  # a reader never sees half
     report = out / "report.html"
-    _write_text(report, _html_document(page.html, title))
+    write_text_atomic(report, _html_document(page.html, title), folder=out)
     return report
-
-
-def _write_text(path: Path, text: str) -> None:
-    """Write through a temporary file, so a reader never sees half a report."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)

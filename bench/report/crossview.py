@@ -34,6 +34,8 @@ from bench.report.crossproblem import (  # noqa: E402
     success_by_stratum,
 )
 from bench.report.curves import colours  # noqa: E402
+from bench.report.figures import save_figure  # noqa: E402
+from bench.storage import make_folder, write_text_atomic  # noqa: E402
 
 FORMATS = ("png", "svg")
 RESOURCE_LABELS = {"time": "planning wall time (s)", "effort": "collision checks (points + segments)"}
@@ -258,24 +260,22 @@ def ert_display(summary: pd.DataFrame, unit: str) -> pd.DataFrame:
 def write_cross_problem(view: CrossProblemView, out_dir: Path) -> dict[str, Path]:
     """CSV tables under tables/, PNG + SVG figures under figures/; returns the PNG paths by name."""
     out_dir = Path(out_dir)
-    tdir, fdir = out_dir / "tables", out_dir / "figures"
-    tdir.mkdir(parents=True, exist_ok=True)
-    fdir.mkdir(parents=True, exist_ok=True)
-    view.success.to_csv(tdir / "success_by_stratum.csv", index=False)
-    view.cost_scores.to_csv(tdir / "median_cost_by_problem.csv")
-    view.cost_ratios.to_csv(tdir / "performance_ratios.csv")
-    view.cost_profile.to_csv(tdir / "performance_profile.csv", index=False)
-    view.ranks.ranks.to_csv(tdir / "ranks_by_problem.csv")
-    view.ranks.pairs().to_csv(tdir / f"posthoc_{view.ranks.posthoc}.csv", index=False)
+    tdir = make_folder(out_dir / "tables", folder=out_dir)
+    fdir = make_folder(out_dir / "figures", folder=out_dir)
+    csvs = {"success_by_stratum": (view.success, False), "median_cost_by_problem": (view.cost_scores, True),
+            "performance_ratios": (view.cost_ratios, True), "performance_profile": (view.cost_profile, False),
+            "ranks_by_problem": (view.ranks.ranks, True),
+            f"posthoc_{view.ranks.posthoc}": (view.ranks.pairs(), False)}
     for resource in RESOURCE_LABELS:
-        view.ert[resource].to_csv(tdir / f"ert_{resource}.csv", index=False)
-        view.ecdf[resource].to_csv(tdir / f"ecdf_{resource}.csv", index=False)
+        csvs[f"ert_{resource}"] = (view.ert[resource], False)
+        csvs[f"ecdf_{resource}"] = (view.ecdf[resource], False)
+    for name, (frame, index) in csvs.items():  # atomically, no link followed (storage.atomic_write)
+        write_text_atomic(tdir / f"{name}.csv", frame.to_csv(index=index), folder=out_dir)
     plt.rcParams["svg.hashsalt"] = "seabench"  # stable SVG ids between builds
     pngs = {}
     for name, fig in view_figures(view).items():
         for fmt in FORMATS:
-            fig.savefig(fdir / f"{name}.{fmt}", dpi=150 if fmt == "png" else None,
-                        bbox_inches="tight", metadata={"Date": None} if fmt == "svg" else None)
+            save_figure(fig, fdir / f"{name}.{fmt}", out_dir)
         pngs[name] = fdir / f"{name}.png"
         plt.close(fig)
     return pngs

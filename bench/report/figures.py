@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,6 +15,7 @@ import pandas as pd  # noqa: E402
 from bench.labels import display_labels, mpl_text  # noqa: E402
 from bench.report.curves import Band, bands, colours, representative_paths  # noqa: E402
 from bench.report.data import Results, Seabed  # noqa: E402
+from bench.storage import atomic_write, make_folder  # noqa: E402
 
 FORMATS = ("png", "svg")
 MAX_SURFACE = 120  # grid points per side drawn in 3D
@@ -207,16 +209,25 @@ def world_figures(results: Results, world: str) -> dict[str, plt.Figure]:
     return figs
 
 
-def write_figures(results: Results, world: str, folder: Path, slug: str) -> dict[str, Path]:
-    """Save PNG and SVG of each figure; return the PNG paths (for the Markdown report)."""
-    folder.mkdir(parents=True, exist_ok=True)
+def save_figure(fig: Any, path: Path, report_dir: Path | None = None) -> None:
+    """`path` as PNG or SVG (by its suffix), written atomically, no link followed below
+    `report_dir` (`storage.atomic_write`)."""
+    fmt = path.suffix.lstrip(".")
+    with atomic_write(path, folder=report_dir) as fh:
+        fig.savefig(fh, format=fmt, dpi=150 if fmt == "png" else None, bbox_inches="tight",
+                    metadata={"Date": None} if fmt == "svg" else None)
+
+
+def write_figures(results: Results, world: str, folder: Path, slug: str,
+                  report_dir: Path | None = None) -> dict[str, Path]:
+    """Save PNG and SVG of each figure in `folder` (inside `report_dir`); return the PNG paths
+    (for the Markdown report)."""
+    make_folder(folder, folder=report_dir)
     out = {}
     plt.rcParams["svg.hashsalt"] = "seabench"  # stable SVG ids between builds
     for name, fig in world_figures(results, world).items():
         for fmt in FORMATS:
-            path = folder / f"{name}_{slug}.{fmt}"
-            fig.savefig(path, dpi=150 if fmt == "png" else None, bbox_inches="tight",
-                        metadata={"Date": None} if fmt == "svg" else None)
+            save_figure(fig, folder / f"{name}_{slug}.{fmt}", report_dir)
         out[name] = folder / f"{name}_{slug}.png"
         plt.close(fig)
     return out

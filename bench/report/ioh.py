@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,7 @@ import pandas as pd
 from bench.errors import UsageError
 from bench.labels import label_stem
 from bench.report.crossproblem import prepare
+from bench.storage import check_output, output_folder, write_error
 
 IOH_VERSION = "0.4.2"  # the IOHexperimenter output this layout reproduces
 DIMENSION = 3
@@ -118,12 +121,32 @@ def export_ioh(
     if trajectories is not None and not trajectories.empty:
         for (p, pl, tr), g in trajectories.groupby(["problem", "planner", "trial"]):
             steps[(p, pl, tr)] = list(zip(g["evaluations"].astype(int), g["y"].astype(float), strict=True))
-    out = Path(out_dir)
-    if out.exists() or out.is_symlink():
-        if out.is_symlink() or not out.is_dir() or not _is_earlier_export(out):
-            raise UsageError(f"{out} exists and is not an earlier IOHprofiler export: choose a new "
-                             "or empty folder (nothing was changed)")
-        shutil.rmtree(out)
+    out = check_output(Path(out_dir))
+    earlier = out.exists() or out.is_symlink()
+    if earlier and (out.is_symlink() or not out.is_dir() or not _is_earlier_export(out)):
+        raise UsageError(f"{out} exists and is not an earlier IOHprofiler export: choose a new "
+                         "or empty folder (nothing was changed)")
+    if archive:
+        check_output(out.with_name(out.name + ".zip"))
+    output_folder(out.parent)
+    try:  # written aside, then renamed into place: a kill leaves the old export or the new one
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+        try:
+            os.chmod(staging, 0o755)
+            _write_folders(t, staging, function_id, steps, suite)
+            zipped = _archive(staging, out) if archive else None
+            _replace_folder(staging, out)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+    except OSError as exc:
+        raise write_error(out, exc) from exc
+    return zipped if zipped is not None else out
+
+
+def _write_folders(t: pd.DataFrame, out: Path, function_id: dict[str, int],
+                   steps: dict[tuple, list[tuple[int, float]]], suite: str) -> None:
+    """Per planner a folder of meta-data files and raw-data folders, under the fresh `out`."""
     for planner, gp in t.groupby("planner", sort=False):
         folder = out / label_stem(str(planner))  # safe: a label may be '..'
         info = str(gp["planner_params"].iloc[0]) if "planner_params" in gp.columns else ""
@@ -148,9 +171,26 @@ def export_ioh(
                 "scenarios": [{"dimension": DIMENSION, "path": dat_rel, "runs": runs}],
             }
             (folder / f"IOHprofiler_f{fid}_{name}.json").write_text(json.dumps(meta, indent=1) + "\n")
-    if archive:
-        return Path(shutil.make_archive(str(out), "zip", root_dir=out))
-    return out
+
+
+def _archive(staging: Path, out: Path) -> Path:
+    """`out.zip` of the export (the folder's content, as IOHanalyzer's upload wants), atomically."""
+    made = Path(shutil.make_archive(str(staging), "zip", root_dir=staging))
+    zipped = out.with_name(out.name + ".zip")
+    os.replace(made, zipped)
+    return zipped
+
+
+def _replace_folder(staging: Path, out: Path) -> None:
+    """Put the finished export at `out`; an earlier export there is moved aside first and then
+    deleted, never overwritten file by file (a kill leaves the old or the new one whole)."""
+    if not out.exists():
+        os.rename(staging, out)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+    os.rename(out, old / out.name)
+    os.rename(staging, out)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _is_earlier_export(folder: Path) -> bool:

@@ -12,6 +12,7 @@ import io
 import json
 import math
 import re
+import shutil
 import tempfile
 from datetime import datetime
 from pathlib import Path
@@ -25,6 +26,7 @@ from bench.labels import FileNames, label_stem
 from bench.report.data import Results, Source, load_results
 from bench.report.stats import shows_currents, shows_scores
 from bench.status import PlanStatus
+from bench.storage import atomic_write, check_output, output_file, output_folder, write_text_atomic
 
 STATUSES = [s.value for s in PlanStatus]
 FORMATS = ("ompl-log", "ompl-db")
@@ -219,39 +221,43 @@ def ompl_logs(results: Results) -> dict[str, str]:
 
 
 def _write_db(logs: dict[str, str], out: Path) -> None:
+    """The Planner Arena database, made in a temporary folder (the parser appends to an existing
+    database) and then written over `out` atomically: an old database stays whole until then."""
     from ompl._benchmark_statistics import computeViews, readBenchmarkLog
 
-    if out.exists():
-        out.unlink()  # the parser appends to an existing database
     with tempfile.TemporaryDirectory() as tmp:
         files = []
         for i, (world, text) in enumerate(logs.items()):
             path = Path(tmp) / f"{i:03d}_{label_stem(world)}.log"
             path.write_text(text)
             files.append(str(path))
+        db = Path(tmp) / "benchmark.db"
         with contextlib.redirect_stdout(io.StringIO()):  # the parser prints progress lines
-            readBenchmarkLog(str(out), files, False)
-            computeViews(str(out), False)
+            readBenchmarkLog(str(db), files, False)
+            computeViews(str(db), False)
+        with open(db, "rb") as source, atomic_write(out) as target:
+            shutil.copyfileobj(source, target)
 
 
 def export_ompl(results_dir: Path, fmt: str, out: Path) -> Path:
     """fmt 'ompl-log' writes OMPL's benchmark log; 'ompl-db' writes the Planner Arena SQLite db.
 
     A log holds one experiment, so results with several worlds give a folder `out` of
-    `<world>.log` files (pass them all to `ompl_benchmark_statistics`).
+    `<world>.log` files (pass them all to `ompl_benchmark_statistics`). Every file is written
+    atomically (`storage.atomic_write`), and never over a results folder's own files
+    (`storage.check_output`).
     """
     if fmt not in FORMATS:
         raise UsageError(f"unknown export format {fmt!r}; use one of {', '.join(FORMATS)}")
+    out = check_output(Path(out))
     logs = ompl_logs(load_results([Path(results_dir)]))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "ompl-db":
-        _write_db(logs, out)
+        _write_db(logs, output_file(out))
     elif len(logs) == 1:
-        out.write_text(next(iter(logs.values())))
+        write_text_atomic(output_file(out), next(iter(logs.values())))
     else:
-        out.mkdir(exist_ok=True)
+        output_folder(out)
         names = FileNames(logs)  # safe, unique file names: a label is never a path
         for world, text in logs.items():
-            (out / f"{names[world]}.log").write_text(text)
+            write_text_atomic(check_output(out / f"{names[world]}.log"), text, folder=out)
     return out

@@ -11,6 +11,7 @@ import pandas as pd
 
 from bench.labels import md_text
 from bench.report.stats import ALPHA
+from bench.storage import make_folder, write_text_atomic
 
 DASH = "\u2013"
 
@@ -245,8 +246,10 @@ def to_html(frame: pd.DataFrame, table_id: str) -> str:
             f"<tbody>{body}</tbody></table>")
 
 
-def write_table(numeric: pd.DataFrame, shown: pd.DataFrame, stem: Path, caption: str) -> None:
-    """CSV keeps full precision for reuse; LaTeX gets the rounded, human-readable version."""
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    numeric.to_csv(stem.with_suffix(".csv"), index=True)
-    stem.with_suffix(".tex").write_text(to_latex(shown, caption, f"tab:{stem.name}"))
+def write_table(numeric: pd.DataFrame, shown: pd.DataFrame, stem: Path, caption: str,
+                folder: Path | None = None) -> None:
+    """CSV keeps full precision for reuse; LaTeX gets the rounded, human-readable version. Both
+    are written atomically, no link followed below `folder` (the report's; `storage.atomic_write`)."""
+    make_folder(stem.parent, folder=folder)
+    write_text_atomic(stem.with_suffix(".csv"), numeric.to_csv(index=True), folder=folder)
+    write_text_atomic(stem.with_suffix(".tex"), to_latex(shown, caption, f"tab:{stem.name}"), folder=folder)
