@@ -5,10 +5,12 @@ as it ends, so killing `bench run` loses at most the trials in flight. `write_ta
 journal into Parquet/CSV in batches, typed by the campaign's row schema (`schema.json`), so
 neither the harness nor the report holds every row at once; it can run again at any time.
 
-Every other file is written atomically (temporary file, fsync, `os.replace`), and one process at
-a time owns a folder (`RunLock`). Damaged journal lines are skipped with a `JournalWarning`
-that names the line, never a crash; a full disk is a `DiskFullError` (see `is_disk_full`).
-See docs/storage.md.
+Every other file is written atomically (temporary file, fsync, `os.replace`), nothing inside a
+results folder is written through a symbolic link (`open_in_run`), and one process at a time
+owns a folder (`RunLock`, a lock on the folder itself). Damaged journal lines are skipped with a
+`JournalWarning` that names the line, never a crash; a full or read-only disk, or a link where
+bench writes, is a one-line `FolderWriteError` (see `write_error`). Exports and reports never
+write a results folder's own files (`check_output`). See docs/storage.md.
 """
 
 from __future__ import annotations
