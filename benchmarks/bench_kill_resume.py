@@ -30,8 +30,8 @@ sys.path.insert(0, str(ROOT))
 from tests.processes import bench_env, bench_run_cmd  # noqa: E402
 
 CAMPAIGN = [
-    "--planners", "t_random,t_over,t_sleep", "--planner-param", "t_sleep.seconds=0.25",
-    "--smoothers", "none,shortcut", "--world", "test_hills", "--trials", "6", "--jobs", "2",
+    "--planners", "t_random,t_over,t_sleep", "--planner-param", "t_sleep.seconds=1.0",
+    "--smoothers", "none,shortcut", "--world", "test_hills", "--trials", "8", "--jobs", "2",
     "--time-limit", "2", "--quiet",
 ]
 COMPARED = ["run_key", "planner", "trial", "seed", "status", "success", "cost", "length_m",
@@ -145,7 +145,7 @@ def interrupt(work: Path, reference: Path, how: str) -> dict:
     if how == "deleted_lock":
         (run_dir / "bench.lock").unlink()
         second = _resume(run_dir)
-        second_rc = second.returncode
+        second_rc = second.returncode if proc.poll() is None else "first run had finished"
         proc.communicate(timeout=600)
     else:
         sig = {"SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP, "SIGINT": signal.SIGINT,
