@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import copy
 import inspect
-import json
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from bench.errors import ParameterError
+from bench.identity import canonical_json
 
 CLOSED = ("both", "left", "right", "neither")
 
@@ -262,16 +262,9 @@ class Parameterized:
                 constraint.check(name, value)
 
     def params_json(self) -> str:
-        return json.dumps(self.get_params(), sort_keys=True, default=_jsonable)
+        return canonical_json(self.get_params())
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({args})"
 
-
-def _jsonable(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, (set, frozenset)):
-        return sorted(value)
-    return str(value)

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from bench.storage import load_trials
-from tests.processes import alive, bench_env, bench_run_cmd, children
+from tests.processes import alive, bench_env, bench_run_cmd, children, mounted_tmpfs
 
 CAMPAIGN = [
     "--planners", "t_random,t_over,t_sleep", "--planner-param", "t_sleep.seconds=0.25",
@@ -146,19 +146,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
 @pytest.fixture
 def small_disk(tmp_path):
     """A 16 MB tmpfs (root needed; skipped where it cannot be mounted)."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    try:
-        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mount)],
-                              capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError) as exc:
-        pytest.skip(f"cannot mount a tmpfs here: {exc}")
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+    yield from mounted_tmpfs(tmp_path / "disk", "size=16m")
 
 
 def _fill(folder: Path) -> Path:
@@ -220,19 +208,7 @@ def test_a_deleted_lock_file_does_not_let_a_second_process_in(tmp_path):
 @pytest.fixture
 def few_inodes(tmp_path):
     """A tmpfs of 64 MB but 400 inodes (root needed; skipped where it cannot be mounted)."""
-    mount = tmp_path / "inodes"
-    mount.mkdir()
-    try:
-        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64m,nr_inodes=400", "tmpfs", str(mount)],
-                              capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError) as exc:
-        pytest.skip(f"cannot mount a tmpfs here: {exc}")
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+    yield from mounted_tmpfs(tmp_path / "inodes", "size=64m,nr_inodes=400")
 
 
 def _take_inodes_until_exit(folder: Path, proc: subprocess.Popen) -> list[Path]:

@@ -31,6 +31,7 @@ from bench.schema import RowSchema
 from bench.trial import Component, Trial
 from bench.worker import TrialContext, WorkItem
 from tests.conftest import hill_world
+from tests.processes import mounted_tmpfs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -350,19 +351,7 @@ def test_disk_full_is_recognised_through_wrappers() -> None:
 # -- a full disk (a small tmpfs) ------------------------------------------------------------------------------
 @pytest.fixture
 def small_disk(tmp_path: Path):
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    try:
-        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
-                              capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError) as exc:
-        pytest.skip(f"cannot mount a tmpfs here: {exc}")
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+    yield from mounted_tmpfs(tmp_path / "disk", "size=1m")
 
 
 def _fill(folder: Path) -> Path:
@@ -629,19 +618,7 @@ def test_a_read_only_file_system_is_one_line_and_nothing_is_recorded(read_only_d
 @pytest.fixture
 def few_inodes(tmp_path: Path):
     """A tmpfs of plenty of blocks but 64 inodes (root needed; skipped otherwise)."""
-    mount = tmp_path / "inodes"
-    mount.mkdir()
-    try:
-        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m,nr_inodes=64", "tmpfs", str(mount)],
-                              capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError) as exc:
-        pytest.skip(f"cannot mount a tmpfs here: {exc}")
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN): {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=10)
+    yield from mounted_tmpfs(tmp_path / "inodes", "size=16m,nr_inodes=64")
 
 
 def _take_inodes(folder: Path) -> list[Path]:
