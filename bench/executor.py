@@ -47,6 +47,7 @@ from bench.worker import TrialContext, TrialRecord, WorkItem, failure_record, ru
 OnRecord = Callable[[TrialRecord], None]
 OnTick = Callable[[], None]
 _PR_SET_PDEATHSIG = 1
+_PR_SET_CHILD_SUBREAPER = 36
 LOG_CAP_BYTES = 1_000_000  # a trial's log is cut to this after the trial (with a note)
 LOG_FILE_LIMIT_BYTES = 64 * 2**20  # RLIMIT_FSIZE of a worker: a flood fails writes, not the disk
 IDLE_WAKE_S = 1.0  # the parent wakes at least this often (journal fsync, phase reports)
@@ -77,7 +78,9 @@ def become_worker(memory_limit_mb: float | None) -> None:
         signal.signal(sig, signal.SIG_DFL)
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a log flood fails its writes instead
     with contextlib.suppress(OSError, AttributeError):  # Linux only; elsewhere orphans time out
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        libc.prctl(_PR_SET_CHILD_SUBREAPER, 1)  # orphans of a planner's processes come to us
     with contextlib.suppress(ValueError, OSError):
         resource.setrlimit(resource.RLIMIT_FSIZE, (LOG_FILE_LIMIT_BYTES, LOG_FILE_LIMIT_BYTES))
     if memory_limit_mb is not None:
@@ -127,19 +130,31 @@ def _log_path(log_dir: Path | None, item: WorkItem) -> Path | None:
     return None if log_dir is None else log_dir / f"{item.trial.key}.log"
 
 
+def _children() -> list[int]:
+    """This process's children (with the subreaper flag, its orphaned descendants too), read
+    from /proc/self/task/*/children: a few small files, however busy the host."""
+    pids: list[int] = []
+    with contextlib.suppress(OSError):
+        for task in os.listdir("/proc/self/task"):
+            with contextlib.suppress(OSError, ValueError), open(f"/proc/self/task/{task}/children") as fh:
+                pids += [int(p) for p in fh.read().split()]
+    return pids
+
+
 def _kill_strays() -> None:
-    """Kill the processes a planner left behind in this worker's process group."""
-    me, group = os.getpid(), os.getpgid(0)
-    if group != me:
-        return
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-            pid = int(stat.parent.name)
-            if pid != me and int(fields[2]) == group:
+    """Kill and reap whatever a planner left running: the worker is a child subreaper, so its
+    planners' descendants, orphaned or not, are its children (`_children`), until none is left.
+    Costs microseconds when nothing was forked."""
+    for _ in range(16):  # a killed child's own children are ours next: a few rounds at most
+        strays = _children()
+        if not strays:
+            return
+        for pid in strays:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.kill(pid, signal.SIGKILL)
-        except (OSError, ValueError, IndexError):
-            continue
+        for pid in strays:
+            with contextlib.suppress(ChildProcessError, OSError):
+                os.waitpid(pid, 0)
 
 
 def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialContext,
@@ -201,6 +216,7 @@ def _fresh_main(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialConte
     become_worker(memory_limit_mb)
     try:
         _run_and_send(conn, phase_fd, item, ctx, log_dir)
+        _kill_strays()
     finally:
         os._exit(0)  # no interpreter teardown: no "nanobind: leaked" lines, no atexit hooks
 

@@ -142,3 +142,20 @@ def test_resume_refuses_changed_plugin_code_unless_allowed(tmp_path) -> None:
     manifest = json.loads((run_dir / "manifest.json").read_text())
     first_hash = manifest["code"]["planner 't_over'"]["sha256"]
     assert manifest["resumes"][-1]["code"]["planner 't_over'"]["sha256"] not in (first_hash, None)
+
+
+def test_no_process_a_planner_leaves_behind_outlives_its_trial(tmp_path) -> None:
+    """A process in a session of its own escapes the worker's process group, not the worker: the
+    worker is a child subreaper and kills what is left of its trials."""
+    import re
+    import time
+
+    from tests.processes import alive
+
+    _, trials = _campaign(tmp_path, ("t_orphaner",), ("none",), 1)
+    pids = [int(m) for m in re.findall(r"left pid (\d+) behind", " ".join(trials["error"]))]
+    assert len(pids) == 2
+    deadline = time.monotonic() + 10
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [p for p in pids if alive(p)]

@@ -99,9 +99,26 @@ def vandal_metric(ctx):
     return {"vandal_writes": float(len(done))}
 
 
+class Orphaner(Planner):
+    """Leaves a process behind in a session of its own (out of the worker's process group)."""
+
+    capabilities = PlannerCapabilities(optimizing=False, counts_iterations=False)
+
+    def __init__(self):
+        pass
+
+    def solve(self, problem, ptc):
+        import subprocess
+        import sys
+
+        child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"], start_new_session=True)
+        return PlanResult.failure(PlanStatus.FAILED, f"left pid {child.pid} behind")
+
+
 @hookimpl
 def bench_register_planners():
-    return [PlannerSpec("t_mutator", Mutator), PlannerSpec("t_forger", JournalForger)]
+    return [PlannerSpec("t_mutator", Mutator), PlannerSpec("t_forger", JournalForger),
+            PlannerSpec("t_orphaner", Orphaner)]
 
 
 @hookimpl
