@@ -22,13 +22,16 @@ fixed levels, records in time); it is what model files are resampled to.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bench.errors import CurrentsError
 from bench.identity import object_identity, unique_token
-from bench.params import Parameterized
+from bench.params import Parameterized, _describe
 
 try:
     from numba import njit
@@ -121,6 +124,109 @@ def build_field(factory: CurrentFactory, world: World) -> CurrentField:
     if isinstance(built, CurrentField):
         built.key = factory.field_key(world)
     return built
+
+
+# -- the field contract, checked before any trial --------------------------------------------------
+CHECK_LIMIT_ENV = "BENCH_CURRENT_CHECK_TIMEOUT_S"
+CHECK_LIMIT_S = 300.0  # the check's velocity calls; a first call may compile a kernel
+SAMPLE_COLUMNS = 6  # sample columns per side of the world
+SAMPLE_LEVELS = (0.05, 0.5, 0.95)  # heights in each water column, as fractions from the seabed up
+STEADY_LAGS_S = (3600.0, 86400.0)  # a steady field must not change over these
+
+
+def check_field(built: Any, world: World, t: float) -> None:
+    """The contract of a built field, checked on a sample before any trial (one CurrentsError
+    line): a `CurrentField` whose `max_speed` is finite and bounds the sampled speeds, `steady` a
+    bool, `length_scale_m` / `time_scale_s` None or positive and finite; `velocity(points, t)`
+    gives floats of the points' shape, the same values with `t` as one time or one per point,
+    finite or NaN (no water), never infinite, at the start and goal finite; a steady field gives
+    the same currents later. The sample: `SAMPLE_COLUMNS`^2 water columns over the world at
+    `SAMPLE_LEVELS` of their depth, at the start time `t` (docs/currents.md)."""
+    if not isinstance(built, CurrentField):
+        raise CurrentsError(f"build() returned {type(built).__name__}, not a bench.CurrentField")
+    _check_attributes(built)
+    ends = np.stack([world.start, world.goal])
+    velocity = _velocity(built, ends, t)
+    for label, v in zip(("start", "goal"), velocity, strict=True):
+        if not np.all(np.isfinite(v)):
+            raise CurrentsError(f"no current at the {label} (NaN: land or outside the data at "
+                                f"start_time_s = {t:g} s)")
+    points = sample_points(world)
+    grid = _velocity(built, points, t)
+    speed = np.linalg.norm(np.nan_to_num(grid, nan=0.0), axis=-1)
+    fastest = np.unravel_index(int(np.argmax(speed)), speed.shape)
+    if not speed[fastest] <= built.max_speed * (1.0 + 1e-9) + 1e-12:
+        raise CurrentsError(f"max_speed is {built.max_speed:g} m/s, but the current at "
+                            f"{_where(points[fastest])} is {speed[fastest]:.4g} m/s: max_speed must "
+                            "bound the speed everywhere (heuristics and sub-steps rely on it)")
+    flat = points.reshape(-1, 3)
+    per_point = _velocity(built, flat, np.full(len(flat), float(t)))
+    _same(grid.reshape(-1, 3), per_point, flat, f"with t = {t:g} s as one number and as one time "
+          "per point: times must broadcast against the points")
+    if built.steady:
+        for lag in STEADY_LAGS_S:
+            _same(grid.reshape(-1, 3), _velocity(built, flat, t + lag), flat,
+                  f"at t = {t:g} s and t = {t + lag:g} s, but the field says steady = True")
+
+
+def sample_points(world: World) -> np.ndarray:
+    """(levels, n, n, 3) points in the world's water columns (over land: at the surface)."""
+    (x0, y0), (x1, y1) = world.bounds[0, :2], world.bounds[1, :2]
+    n = SAMPLE_COLUMNS
+    gx, gy = np.meshgrid(np.linspace(x0, x1, n + 2)[1:-1], np.linspace(y0, y1, n + 2)[1:-1])
+    seabed = np.minimum(world.heightfield.height_at(gx, gy), world.surface_z)
+    levels = np.asarray(SAMPLE_LEVELS)[:, None, None]
+    z = seabed + levels * (world.surface_z - seabed)
+    shape = z.shape
+    return np.stack([np.broadcast_to(gx, shape), np.broadcast_to(gy, shape), z], axis=-1)
+
+
+def _check_attributes(built: CurrentField) -> None:
+    speed = built.max_speed
+    if not (_real(speed) and math.isfinite(speed) and speed >= 0):
+        raise CurrentsError(f"max_speed must be a finite number of m/s >= 0, got {_describe(speed)}")
+    if not isinstance(built.steady, (bool, np.bool_)):
+        raise CurrentsError(f"steady must be True or False, got {_describe(built.steady)}")
+    for name in ("length_scale_m", "time_scale_s"):
+        value = getattr(built, name)
+        if value is not None and not (_real(value) and math.isfinite(value) and value > 0):
+            raise CurrentsError(f"{name} must be None or a positive finite number, got {_describe(value)}")
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _velocity(built: CurrentField, points: np.ndarray, t: Any) -> np.ndarray:
+    """`built.velocity(points, t)`, checked: floats, the points' shape, no infinity."""
+    out = np.asarray(built.velocity(points, t))
+    if out.shape != points.shape:
+        raise CurrentsError(f"velocity() returned shape {out.shape} for points of shape {points.shape}: "
+                            "it must return (..., 3), one (u, v, w) per point")
+    if out.dtype.kind != "f":
+        raise CurrentsError(f"velocity() returned {out.dtype} values, not floats (m/s)")
+    infinite = np.isinf(out).any(axis=-1)
+    if infinite.any():
+        at = np.unravel_index(int(np.argmax(infinite)), infinite.shape)
+        raise CurrentsError(f"velocity() is infinite at {_where(points[at])}: a current is finite, "
+                            "or NaN where there is no water")
+    return out.astype(float, copy=False)
+
+
+def _same(a: np.ndarray, b: np.ndarray, points: np.ndarray, how: str) -> None:
+    close = np.isclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True).all(axis=-1)
+    if not close.all():
+        k = int(np.argmin(close))
+        raise CurrentsError(f"velocity() differs at {_where(points[k])} ({_vector(a[k])} and "
+                            f"{_vector(b[k])} m/s) {how}")
+
+
+def _where(point: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.0f}" for v in point) + ") m"
+
+
+def _vector(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{c:.4g}" for c in v) + ")"
 
 
 def depth_below_surface(points: np.ndarray, surface_z: float) -> np.ndarray:

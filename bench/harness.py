@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench import storage
-from bench.alarms import alarm
-from bench.currents import build_field
+from bench.alarms import alarm, seconds_from_env
+from bench.currents import CHECK_LIMIT_ENV, CHECK_LIMIT_S, build_field, check_field
 from bench.errors import ConfigError, UnknownName, UsageError
 from bench.executor import DiskFull, Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
@@ -72,6 +72,7 @@ class PreparedWorld:
     current_field: CurrentField | None = None  # built from `currents` on this world
     score_currents: Component | None = None
     score_field: CurrentField | None = None
+    arrows: dict[str, np.ndarray] = field(default_factory=dict)  # what the report draws of the currents
 
 
 @dataclass
@@ -206,12 +207,15 @@ class _Timeout(Exception):
     pass
 
 
-def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_S) -> Any:
+def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_S, hint: str = "") -> Any:
     """Run configuration-time plugin code: a failure (even SystemExit) or a hang becomes one
-    `ConfigError` line naming the plugin; Ctrl-C still interrupts."""
+    `ConfigError` line naming the plugin (a hang's line ends with `hint`); Ctrl-C still
+    interrupts."""
     try:
         with alarm(seconds, _Timeout):
             return fn()
+    except _Timeout:
+        raise ConfigError(f"{what} did not finish within {seconds:g} s" + (f" ({hint})" if hint else "")) from None
     except UnknownName:
         raise  # "unknown planner 'x'; did you mean ...": already says what
     except UsageError as exc:
@@ -333,13 +337,10 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
     name = label or cid
     params = guarded(f"{what} {name!r} parameters", lambda: _plain_params(factory.get_params()))
     built = guarded(f"{what} {name!r} on world {wname!r}", lambda: build_field(factory, pw.world))
-    ends = np.stack([pw.world.start, pw.world.goal])
-    with np.errstate(invalid="ignore"):
-        velocity = np.asarray(built.velocity(ends, start_time_s), dtype=float)
-    for label_, v in zip(("start", "goal"), velocity, strict=True):
-        if not np.all(np.isfinite(v)):
-            raise ConfigError(f"{what} {name!r} on world {wname!r}: no current at the {label_} "
-                              f"(NaN: land or outside the data at start_time_s = {start_time_s:g} s)")
+    with np.errstate(invalid="ignore"):  # the field's contract on a sample, under the alarm
+        guarded(f"{what} {name!r} on world {wname!r}", lambda: check_field(built, pw.world, start_time_s),
+                seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
+                f"checking its velocity() on sample points; ${CHECK_LIMIT_ENV} sets the limit")
     return Component(cid, params, label), built
 
 
@@ -402,6 +403,10 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
             if exp.score_currents is not None:
                 pw.score_currents, pw.score_field = _build_currents(
                     registry, exp.score_currents, pw, exp.start_time_s, "score_currents")
+            pw.arrows = guarded(f"currents {pw.currents.name!r} on world {pw.component.name!r}",
+                                lambda pw=pw: _current_arrows(pw, exp.start_time_s),
+                                seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
+                                f"drawing its arrows; ${CHECK_LIMIT_ENV} sets the limit")
         except UsageError as exc:
             problems.append(str(exc))
     reference = None
@@ -638,8 +643,7 @@ class Runner:
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.component.name, pw.world,
-                               pw.world.summary(exp.vehicle.safety_radius),
-                               _current_arrows(pw, exp.start_time_s))
+                               pw.world.summary(exp.vehicle.safety_radius), pw.arrows)
         if self.c.suite is not None:
             from bench.suites import save_suite
 

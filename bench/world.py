@@ -117,13 +117,17 @@ class World:
         suite problem's own start and goal): a plugin cannot change what another trial sees."""
         if name in _SHAPES:
             value = read_only(np.asarray(value, dtype=float).reshape(_SHAPES[name]))
+        if name == "obstacles":  # when the world is made and when a plugin sets them later
+            value = list(value)
+            for n, mesh in enumerate(value, start=1):
+                problem = obstacle_problem(mesh)
+                if problem:
+                    raise WorldError(f"world {self.name!r}: obstacle {n}{_mesh_name(mesh)} {problem}")
+                mesh.vertices.flags.writeable = False  # the checker's containment test reads them
+                mesh.faces.flags.writeable = False
         super().__setattr__(name, value)
 
     def __post_init__(self) -> None:
-        for mesh in self.obstacles:  # the checker's containment test reads them
-            for array in (getattr(mesh, "vertices", None), getattr(mesh, "faces", None)):
-                if isinstance(array, np.ndarray):
-                    array.flags.writeable = False
         # unset (NaN) endpoints are allowed only with the reason they could not be placed, so
         # `summary` still describes the world; `check_endpoints` then refuses it
         labels = ("bounds", "lattice_spacing") if self.endpoint_problem else (
@@ -140,9 +144,6 @@ class World:
         from bench.lattice import check_lattice_size
 
         check_lattice_size(self.bounds, self.lattice_spacing, f"the lattice of world {self.name!r}")
-        for mesh in self.obstacles:
-            if len(mesh.faces) == 0:
-                raise WorldError(f"world {self.name!r}: an obstacle mesh has no faces")
 
     @property
     def identity(self) -> str:
@@ -323,6 +324,65 @@ class WorldFactory(Parameterized):
 
     def build(self) -> World:
         raise NotImplementedError
+
+
+FLAT_TOLERANCE = 1e-9  # relative to the mesh's size: thinner than this encloses no volume
+
+
+def obstacle_problem(mesh: Any) -> str:
+    """Why `mesh` cannot be an obstacle ("" if it can), as the end of a sentence naming it.
+
+    An obstacle is a `trimesh.Trimesh` with finite vertices, faces that index them, no face of
+    zero area and some thickness (not all its vertices in one plane); a closed one must be wound
+    outward (positive volume), which its containment test and `is_volume` assume. An open mesh
+    (a shell) is allowed: FCL tests its surface. Nothing is repaired here (docs/worlds.md)."""
+    import trimesh
+
+    if not isinstance(mesh, trimesh.Trimesh):
+        return f"is a {type(mesh).__name__}, not a trimesh.Trimesh"
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    if faces.size == 0:
+        return "has no faces"
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        return f"has vertices of shape {vertices.shape} and faces of shape {faces.shape}, not (n, 3)"
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        return f"has faces that index vertices outside its {len(vertices)} vertices"
+    bad = ~np.isfinite(vertices).all(axis=1)
+    if bad.any():
+        return (f"has {_count(int(bad.sum()), 'vertex', 'vertices')} with NaN or infinite coordinates "
+                f"(the first is vertex {int(np.argmax(bad))})")
+    used = vertices[np.unique(faces)]
+    if len(used) < 4:
+        return f"has {len(used)} vertices: a solid needs at least 4"
+    zero = ~mesh.nondegenerate_faces()
+    if zero.any():
+        return (f"has {_count(int(zero.sum()), 'face', 'faces')} of zero area (the first is face "
+                f"{int(np.argmax(zero))}): "
+                "remove them (trimesh: mesh.update_faces(mesh.nondegenerate_faces()))")
+    size = float(np.ptp(used, axis=0).max())
+    thickness = np.linalg.svd(used - used.mean(axis=0), compute_uv=False)[-1] / np.sqrt(len(used))
+    if not thickness > FLAT_TOLERANCE * size:
+        return "is flat (all its vertices lie in one plane): it encloses no volume; give it a thickness"
+    if mesh.is_watertight:
+        if not mesh.is_winding_consistent:
+            return "is closed but its faces are wound inconsistently (trimesh: mesh.fix_normals())"
+        if not mesh.volume > 0:
+            return (f"is closed with volume {mesh.volume:.6g} m^3: its faces are wound inward "
+                    "(trimesh: mesh.fix_normals() turns them outward)")
+    return ""
+
+
+def _count(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
+def _mesh_name(mesh: Any) -> str:
+    """" (name)" from the mesh's metadata (a file name), "" without one; one short line."""
+    metadata = getattr(mesh, "metadata", None)
+    name = metadata.get("name") if isinstance(metadata, dict) else None
+    if not isinstance(name, str) or not name.isprintable() or not name.strip():
+        return ""
+    return f" ({name[:60]})"
 
 
 def parse_point(value: Any, label: str) -> np.ndarray | None:

@@ -402,6 +402,83 @@ def test_mesh_bad_files(tmp_path: Path, content: bytes, name: str) -> None:
         assert name in str(info.value) and "\n" not in str(info.value)
 
 
+def _obj(path: Path, vertices, faces) -> Path:
+    """An OBJ file written by hand: trimesh would not export a NaN vertex."""
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(vertices, float).tolist()]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(faces).tolist()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _block() -> trimesh.Trimesh:
+    box = trimesh.creation.box(extents=(2000.0, 2000.0, 1000.0))
+    box.apply_translation((11000.0, 10000.0, 600.0))
+    return box
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("nan", "NaN or infinite"), ("inf", "NaN or infinite"), ("flat", "flat"),
+    ("triangle", "3 vertices"), ("zero_area", "zero area"),
+])
+def test_degenerate_obstacle_files_are_refused_naming_them(tmp_path: Path, case: str, needle: str) -> None:
+    """A NaN corner used to be dropped by trimesh with its faces: a box with a hole, flown through."""
+    box = _block()
+    v, f = box.vertices.copy(), box.faces.copy()
+    if case in ("nan", "inf"):
+        v[0, 2] = np.nan if case == "nan" else np.inf
+    elif case == "flat":
+        v[:, 2] = 600.0
+    elif case == "triangle":
+        v, f = v[:3], np.array([[0, 1, 2]])
+    else:
+        f = np.vstack([f, [[0, 1, 1]]])
+    path = _obj(tmp_path / f"{case}.obj", v, f)
+    with pytest.raises(WorldError, match=needle) as info:
+        MeshWorld(obstacles=str(path)).build()
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+@needs_collision
+def test_an_inside_out_obstacle_file_is_turned_outward(tmp_path: Path) -> None:
+    box = _block()
+    path = _obj(tmp_path / "inside_out.obj", box.vertices, box.faces[:, ::-1])
+    assert trimesh.load(path, force="mesh").volume < 0  # as the file says
+    world = MeshWorld(obstacles=str(path)).build()
+    (mesh,) = world.obstacles
+    assert mesh.volume == pytest.approx(box.volume) and mesh.is_volume
+    assert not world.checker(RADIUS).points_free(np.array([[11000.0, 10000.0, 600.0]]))[0]  # solid
+
+
+def test_every_worlds_obstacles_are_checked(hills: World) -> None:
+    """A world plugin's own meshes (not files) and meshes set after the world is made."""
+    box = _block()
+    mesh = lambda v, f: trimesh.Trimesh(np.asarray(v, float), np.asarray(f), process=False)  # noqa: E731
+    corner = box.vertices.copy()
+    corner[3] = [np.nan, 0.0, 0.0]
+    mixed = np.vstack([box.faces[:6], box.faces[6:, ::-1]])
+    bad = {
+        "NaN or infinite": mesh(corner, box.faces),
+        "wound inward": mesh(box.vertices, box.faces[:, ::-1]),
+        "inconsistently": mesh(box.vertices, mixed),
+        "flat": mesh([[0, 0, 0], [900, 0, 0], [0, 900, 0], [900, 900, 0]], [[0, 1, 2], [1, 3, 2]]),
+        "zero area": mesh(box.vertices, np.vstack([box.faces, [[2, 2, 5]]])),
+        "not a trimesh.Trimesh": "box.stl",
+    }
+    for needle, obstacle in bad.items():
+        with pytest.raises(WorldError, match=needle) as info:
+            World("w", hills.heightfield, hills.bounds, hills.start, hills.goal,
+                  hills.lattice_spacing, [box, obstacle])
+        assert str(info.value).startswith("world 'w': obstacle 2 ") and "\n" not in str(info.value)
+        world = World("w", hills.heightfield, hills.bounds, hills.start, hills.goal, hills.lattice_spacing)
+        with pytest.raises(WorldError, match=needle):
+            world.obstacles = [obstacle]
+    shell = box.copy()
+    shell.update_faces(np.arange(len(shell.faces)) >= 2)  # open: FCL tests its surface
+    world = World("w", hills.heightfield, hills.bounds, hills.start, hills.goal,
+                  hills.lattice_spacing, [box, shell])
+    assert len(world.obstacles) == 2 and not world.obstacles[0].vertices.flags.writeable
+
+
 def test_mesh_missing_or_misplaced(tmp_path: Path, pillar: Path) -> None:
     with pytest.raises(WorldError, match="not found"):
         MeshWorld(obstacles=str(tmp_path / "nope.stl")).build()

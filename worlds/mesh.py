@@ -17,6 +17,7 @@ import numpy as np
 
 from bench.errors import WorldError
 from bench.hookspecs import hookimpl
+from bench.input_files import readable_file
 from bench.params import Constraint, Interval, Text
 from bench.registry import WorldSpec
 from bench.terrain import Heightfield
@@ -41,20 +42,38 @@ MAX_PAIRS = 2_000_000  # (triangle, grid point) candidates handled per rasterisa
 
 
 def load_mesh(path: str | Path, label: str) -> trimesh.Trimesh:
+    """The mesh of a file, its vertices merged as trimesh does by default, after checking them:
+    trimesh's own processing silently drops NaN vertices and their faces (a box with a hole)."""
     import trimesh
 
-    file = Path(path).expanduser()
-    if not file.is_file():
-        raise WorldError(f"{label} mesh not found: {file}")
+    file = readable_file(path, f"{label} mesh", WorldError)
     try:
-        mesh = trimesh.load(file, force="mesh")
+        mesh = trimesh.load(file, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise WorldError(f"cannot read {label} mesh {file}: {reason}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise WorldError(f"{label} mesh {file} has no triangles")
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise WorldError(f"{label} mesh {file} has non-finite vertex coordinates")
+    bad = ~np.isfinite(mesh.vertices).all(axis=1)
+    if bad.any():
+        raise WorldError(f"{label} mesh {file} has {int(bad.sum())} of {len(bad)} vertices with NaN "
+                         f"or infinite coordinates (the first is vertex {int(np.argmax(bad))})")
+    mesh.process()
+    return mesh
+
+
+def load_obstacle(path: str | Path) -> trimesh.Trimesh:
+    """An obstacle mesh file, checked as `World` checks every obstacle; a closed mesh wound
+    inward or inconsistently is turned outward (`fix_normals`: the same surface, so nothing the
+    checker sees changes), anything else wrong is refused naming the file."""
+    from bench.world import obstacle_problem
+
+    mesh = load_mesh(path, "obstacle")
+    if mesh.is_watertight and (not mesh.is_winding_consistent or not mesh.volume > 0):
+        mesh.fix_normals()
+    problem = obstacle_problem(mesh)
+    if problem:
+        raise WorldError(f"obstacle mesh {Path(path).expanduser()} {problem}")
     return mesh
 
 
@@ -184,7 +203,7 @@ class MeshWorld(WorldFactory):
         offset = np.zeros(3) if offset is None else offset
         scale = float(self.scale)
         meshes = [
-            _transform(load_mesh(p, "obstacle"), scale, offset) for p in _paths(self.obstacles)
+            _transform(load_obstacle(p), scale, offset) for p in _paths(self.obstacles)
         ]
         if self.seabed is not None:
             world = self._mesh_seabed(
