@@ -411,7 +411,7 @@ def print_suite_tables(trials: Any) -> None:
     tables are in the report)."""
     from pathlib import Path as _Path
 
-    from bench.report.crossproblem import rank_test, scores, success_by_stratum
+    from bench.report.crossproblem import rank_test, ranking_problem, scores, success_by_stratum
     from bench.report.tables import too_few
     from bench.suites import load_suite
 
@@ -428,7 +428,11 @@ def print_suite_tables(trials: Any) -> None:
         table.add_row(str(r["stratum"]), str(r["planner"]), str(r["problems"]),
                       f"{r['successes']}/{r['trials']}", f"{r['ci_low']:.2f}-{r['ci_high']:.2f}")
     print_whole(out, table)
-    test = rank_test(scores(trials))
+    table_of_scores = scores(trials)
+    if ranking_problem(table_of_scores):  # one planner: a result, not a mistake
+        out.print(f"Average rank by cost over problems: none, {ranking_problem(table_of_scores)}.")
+        return
+    test = rank_test(table_of_scores)
     friedman = (f"Friedman p = {test.pvalue:.3g}" if math.isfinite(test.pvalue)
                 else "Friedman's test needs 3 or more planners")
     if math.isfinite(test.pvalue) and not test.decidable:

@@ -460,7 +460,7 @@ class TravelTime(CostModel):
     """
 
     name = "time"
-    param_constraints: ClassVar[dict[str, Interval | Choice]] = {"substep_m": Interval(1e-3, None)}
+    param_constraints: ClassVar[dict[str, Interval | Choice]] = {"substep_m": Interval(1e-3, 1e7)}
 
     def __init__(self, substep_m: float | None = None):
         self.substep_m = substep_m
@@ -497,7 +497,7 @@ class Energy(CostModel):
     name = "energy"
     param_constraints: ClassVar[dict[str, Interval | Choice]] = {
         "speed": Choice(("nominal", "optimal")),
-        "substep_m": Interval(1e-3, None),
+        "substep_m": Interval(1e-3, 1e7),
     }
 
     def __init__(self, speed: str = "nominal", substep_m: float | None = None):

@@ -14,10 +14,10 @@ import math
 import os
 import sys
 from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 from bench.errors import ConfigError
+from bench.input_files import readable_file
 from bench.vehicle import Vehicle
 
 if sys.version_info >= (3, 11):
@@ -270,11 +270,11 @@ _TOP_KEYS = {
 
 
 def load_experiment(path: str | os.PathLike) -> Experiment:
-    file = Path(path)
+    file = readable_file(path, "experiment file", ConfigError)
     try:
         data = tomllib.loads(file.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"experiment file not found: {file}") from None
+    except OSError as exc:
+        raise ConfigError(f"experiment file {file}: {exc.strerror or type(exc).__name__}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{file}: not valid TOML: {exc}") from None
     return experiment_from_dict(data, default_name=file.stem)

@@ -15,6 +15,7 @@ import pluggy
 
 from bench import hookspecs
 from bench.errors import PluginError, RegistrationError
+from bench.input_files import readable_file
 from bench.registry import Registry
 
 ENTRY_POINT_GROUP = "seabench"
@@ -54,8 +55,9 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
             raise
         pm.register(module, name)
     env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    files = [readable_file(p, "plugin file", PluginError) for p in [*env_files, *plugin_files]]
     if probe:
-        probe_third_party(pm, [*env_files, *plugin_files])
+        probe_third_party(pm, files)
     if not os.environ.get(DISABLE_AUTOLOAD_ENV):
         try:
             pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
@@ -63,7 +65,7 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
             raise
         except BaseException as exc:  # a broken third-party package: one line, not a dead bench
             raise PluginError(f"loading entry-point plugins failed: {type(exc).__name__}: {exc}") from None
-    for path in [*env_files, *plugin_files]:
+    for path in files:
         module = load_plugin_file(path)
         if pm.is_registered(module) or pm.has_plugin(module.__name__):
             continue
@@ -155,9 +157,7 @@ def _module_name(file: Path) -> str:
 
 
 def load_plugin_file(path: str | os.PathLike) -> ModuleType:
-    file = Path(path)
-    if not file.is_file():
-        raise PluginError(f"plugin file not found: {file}")
+    file = readable_file(path, "plugin file", PluginError)
     name = _module_name(file)
     if name in sys.modules:
         return sys.modules[name]

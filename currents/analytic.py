@@ -15,13 +15,13 @@ import numpy as np
 
 from bench.currents import CurrentFactory, CurrentField, StillWater, depth_below_surface
 from bench.errors import ParameterError
-from bench.params import Choice, Interval
+from bench.params import Choice, Constraint, Interval, Vector
 from bench.world import World, parse_point
 
 FINITE = Interval(-20.0, 20.0)  # m/s: anything faster is a typo, not an ocean
 SPEED = Interval(0.0, 20.0)
-POSITIVE = Interval(1e-9, None)
-TIME_PERIOD = Interval(1.0, None)  # seconds
+POSITIVE = Interval(1e-9, 1e7)  # metres: lengths and depths up to the worlds' coordinate bound
+TIME_PERIOD = Interval(1.0, 1e10)  # seconds (about 300 years)
 LAMB_OSEEN_PEAK = 1.1209064  # r / r_c of the peak tangential speed of a Lamb-Oseen vortex
 LAMB_OSEEN_FACTOR = (1.0 - math.exp(-(LAMB_OSEEN_PEAK**2))) / LAMB_OSEEN_PEAK  # 0.6382
 
@@ -412,9 +412,10 @@ class Eddy(CurrentFactory):
     decay_depth_m : the current falls as exp(-depth / decay_depth_m); None: no decay.
     """
 
-    param_constraints: ClassVar[dict[str, Interval | Choice]] = {
+    param_constraints: ClassVar[dict[str, Constraint]] = {
         "speed": SPEED,
         "core_radius_m": POSITIVE,
+        "centre": Vector(2, -1e7, 1e7, form="x,y in world metres"),
         "direction": Choice(("ccw", "cw")),
         "decay_depth_m": POSITIVE,
     }

@@ -19,7 +19,7 @@ import numpy as np
 from bench.currents import CurrentFactory, CurrentField, GriddedField
 from bench.errors import CurrentsError
 from bench.geo import GeoFrame
-from bench.params import Choice, Interval
+from bench.params import Choice, Constraint, Interval, Text, Vector
 from bench.world import World
 from currents.ocean_files import (
     IndexMap,
@@ -151,10 +151,13 @@ class FileCurrents(CurrentFactory):
     max_cells : at most this many grid cells along a side.
     """
 
-    param_constraints: ClassVar[dict[str, Interval | Choice]] = {
+    param_constraints: ClassVar[dict[str, Constraint]] = {
         "time_origin_s": Interval(-1e12, 1e12),
         "steady": Choice((True, False)),
-        "resolution_m": Interval(1.0, None),
+        "resolution_m": Interval(1.0, 1e7),
+        "path": Text(),
+        "grid": Text(),
+        "anchor": Vector(2, -360.0, 360.0, form="lon,lat in degrees"),
         "max_cells": Interval(2, 2000, integer=True),
     }
 

@@ -23,6 +23,7 @@ from scipy.ndimage import distance_transform_edt
 
 from bench.errors import CurrentsError
 from bench.geo import GeoFrame, rotate_east_north
+from bench.input_files import readable_file
 
 EAST_NAMES = ("uo", "water_u", "eastward_velocity", "u_eastward", "ugos", "u")
 NORTH_NAMES = ("vo", "water_v", "northward_velocity", "v_northward", "vgos", "v")
@@ -83,9 +84,7 @@ def open_dataset(path: str | Path) -> Any:
     """xarray dataset of a netCDF-3 (scipy engine) or netCDF-4/HDF5 (h5netcdf engine) file."""
     import xarray as xr
 
-    file = Path(path).expanduser()
-    if not file.is_file():
-        raise CurrentsError(f"ocean model file not found: {file}")
+    file = readable_file(path, "ocean model file", CurrentsError)
     with open(file, "rb") as f:
         magic = f.read(8)
     if magic[:3] == b"CDF":

@@ -22,6 +22,11 @@ from bench.problem import Problem
 from bench.registry import SmootherSpec
 from bench.smoothing import Smoother
 
+# Every parameter has finite bounds (docs/inputs-and-limits.md): `iterations=1e308` made every
+# trial smooth until its record limit killed it.
+MAX_SHORTCUTS = 100_000  # pairs tried, one swept-sphere check each: 10 s on the paper world
+MAX_LENGTH_M = 1e7  # spacings and steps: the coordinate bound of the worlds (+-1e7 m)
+
 
 class NoSmoothing(Smoother):
     """The planner's path, unchanged (the baseline level of the smoother factor)."""
@@ -42,7 +47,7 @@ class Shortcut(Smoother):
     """
 
     param_constraints: ClassVar[dict[str, Interval | Choice]] = {
-        "iterations": Interval(1, None, integer=True)
+        "iterations": Interval(1, MAX_SHORTCUTS, integer=True)
     }
 
     def __init__(self, iterations: int = 100):
@@ -85,8 +90,8 @@ class BSplineSmoother(Smoother):
     """
 
     param_constraints: ClassVar[dict[str, Interval | Choice]] = {
-        "control_spacing": Interval(1.0, None),
-        "sample_step": Interval(0.1, None),
+        "control_spacing": Interval(1.0, MAX_LENGTH_M),
+        "sample_step": Interval(0.1, MAX_LENGTH_M),
         "attempts": Interval(1, 10, integer=True),
     }
 

@@ -65,3 +65,22 @@ def test_suite_and_worlds_together_are_one_line(tmp_path):
     proc = bench("run", "--suite", "auv-smal", "--planners", "aco", cwd=tmp_path)
     lines = [x for x in proc.stderr.splitlines() if x.strip()]
     assert proc.returncode == 2 and len(lines) == 1 and "auv-small" in lines[0], proc.stderr
+
+
+def test_a_single_planner_suite_run_finishes_and_reports(tmp_path):
+    """It used to finish its trials and then exit 2: "ranking needs at least 2 planners"."""
+    text = (ROOT / "suites" / "auv-small-v1.toml").read_text()
+    two = tmp_path / "two-v1.toml"  # the first two problems: a suite file as `make` writes it
+    two.write_text("\n[[problems]]\n".join(text.split("\n[[problems]]\n")[:3]))
+    proc = bench("run", "--suite", str(two), "--planners", "lattice_optimum", "--trials", "1",
+                 "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "ranking needs at least 2 planners and 2 problems; this run has 1 planner" in proc.stdout
+    run_dir = tmp_path / proc.stdout.strip().splitlines()[-1].removeprefix("Results: ").strip()
+    assert len(pd.read_parquet(run_dir / "runs.parquet")) == 2
+    report = bench("report", str(run_dir), cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    md = (run_dir / "report.md").read_text()
+    assert "Average ranks: none, ranking needs at least 2 planners" in md
+    assert (run_dir / "figures" / "performance_profile.svg").is_file()
+    assert not (run_dir / "figures" / "critical_difference.svg").exists()

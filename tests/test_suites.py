@@ -260,6 +260,70 @@ def test_edited_or_foreign_files_are_one_line_errors(tmp_path):
         assert "\n" not in str(info.value)
 
 
+def _without_first_hash(text: str) -> str:
+    lines = text.splitlines(keepends=True)
+    first = next(i for i, line in enumerate(lines) if line.startswith("hash = "))
+    return "".join(lines[:first] + lines[first + 1:])
+
+
+def test_a_missing_hash_is_an_error_unless_the_file_is_hand_written(tmp_path, small):
+    """Deleting a problem's `hash` line used to load it unchecked."""
+    text = (SUITES / "auv-small-v1.toml").read_text()
+    edited = tmp_path / "edited.toml"
+    edited.write_text(_without_first_hash(text).replace("start = [", "start = [5", 1))
+    with pytest.raises(SuiteError, match="problem 'paper-001' has no hash") as info:
+        load_suite(edited)
+    assert str(edited) in str(info.value) and "\n" not in str(info.value)
+    hand = tmp_path / "hand.toml"
+    hand.write_text("hand_written = true\n" + _without_first_hash(text))
+    loaded = load_suite(hand)
+    assert [p.hash for p in loaded.problems] == [p.hash for p in small.problems]
+    assert dumps_suite(loaded) == dumps_suite(small)  # a run's copy holds every hash again
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text("hand_written = true\n" + text.replace("start = [", "start = [5", 1))
+    with pytest.raises(SuiteError, match="does not match"):  # a hash given is still checked
+        load_suite(wrong)
+    for marker in ('"yes"', "1"):
+        odd = tmp_path / "odd.toml"
+        odd.write_text(f"hand_written = {marker}\n" + text)
+        with pytest.raises(SuiteError, match="hand_written must be true or false"):
+            load_suite(odd)
+
+
+def test_suite_sizes_are_bounded_before_anything_is_built(registry, monkeypatch):
+    import bench.suites.files as files
+    import bench.suites.make as make
+
+    with pytest.raises(SuiteError, match="at most 100,000, got 1,000,000,000"):
+        make_suite("t", "paper", 10**9, registry=registry)
+    for kwargs in ({"problems_per_terrain": 10**9}, {"tries_per_problem": 10**6}):
+        with pytest.raises(SuiteError, match="tries_per_problem 1 to 10,000"):
+            make_suite("t", "paper", 3, registry=registry, **kwargs)
+    built = []
+    real = make.build_terrain
+    monkeypatch.setattr(make, "build_terrain", lambda *a: built.append(1) or real(*a))
+    monkeypatch.setenv("SEABENCH_MEMORY_BUDGET_MB", "10")  # 30 paper terrains: about 42 MB
+    with pytest.raises(UsageError, match="a suite's 30 terrains of world 'paper'") as info:
+        make_suite("t", "paper", 30, problems_per_terrain=1, registry=registry)
+    assert len(built) == 1 and "SEABENCH_MEMORY_BUDGET_MB=10" in str(info.value)  # the first only
+    monkeypatch.setattr(files, "MAX_PROBLEMS", 23)
+    with pytest.raises(SuiteError, match="holds 24 problems; a suite holds at most 23"):
+        load_suite(SUITES / "auv-small-v1.toml")
+    monkeypatch.setattr(files, "MAX_FILE_BYTES", 10_000)
+    with pytest.raises(SuiteError, match="a suite file holds at most 9.8 KiB"):
+        load_suite(SUITES / "auv-small-v1.toml")
+
+
+def test_cli_make_refuses_a_huge_suite_in_one_line(tmp_path):
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-m", "bench.cli", "suite", "make", "huge", "--problems",
+                           "1000000000", "-o", str(tmp_path / "huge-v1.toml")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0, proc.stderr
+    assert "at most 100,000" in proc.stderr and not (tmp_path / "huge-v1.toml").exists()
+
+
 def test_make_rejects_bad_arguments(registry):
     for kwargs, needle in (({"problems": 0}, "at least one"), ({"seed": -1}, "seed"),
                            ({"cost": "energy"}, "unknown cost"), ({"worlds": "papr"}, "did you mean"),

@@ -21,6 +21,7 @@ from scipy.ndimage import distance_transform_edt
 from bench.errors import WorldError
 from bench.geo import GeoFrame, frame_for
 from bench.hookspecs import hookimpl
+from bench.input_files import readable_file
 from bench.params import Choice, Constraint, Interval, Text
 from bench.registry import WorldSpec
 from bench.terrain import Heightfield
@@ -325,9 +326,7 @@ class GridWorld(WorldFactory):
     def read(self) -> RawGrid:
         if self.path is None:
             raise WorldError("world 'grid' needs path=<bathymetry file (.nc, .asc or .npy)>")
-        path = Path(self.path).expanduser()
-        if not path.is_file():
-            raise WorldError(f"bathymetry grid not found: {path}")
+        path = readable_file(self.path, "bathymetry grid", WorldError)
         try:
             raw = read_grid(path, self.cell_size, self.variable)
         except WorldError:

@@ -344,6 +344,16 @@ def min_posthoc_p(n: int, k: int, posthoc: str = "nemenyi") -> float:
     return float(values[~np.eye(k, dtype=bool)].min())
 
 
+def ranking_problem(table: pd.DataFrame) -> str:
+    """Why a `scores` table cannot be ranked ("" if it can): a single-planner suite run is a
+    result, so its report says this instead of failing."""
+    n, k = table.shape
+    if k < 2 or n < 2:
+        return (f"ranking needs at least 2 planners and 2 problems; this run has {k} "
+                f"planner{'s' if k != 1 else ''} and {n} problem{'s' if n != 1 else ''}")
+    return ""
+
+
 def rank_test(table: pd.DataFrame, posthoc: str = "nemenyi", alpha: float = 0.05) -> RankTest:
     """Friedman's test over problems (blocks) and planners (groups) on a `scores` table, with the
     Nemenyi all-pairs test (`scikit_posthocs.posthoc_nemenyi_friedman`) or Holm-corrected
@@ -352,8 +362,8 @@ def rank_test(table: pd.DataFrame, posthoc: str = "nemenyi", alpha: float = 0.05
     if posthoc not in POSTHOCS:
         raise UsageError(f"unknown post-hoc {posthoc!r}; use one of {', '.join(POSTHOCS)}")
     n, k = table.shape
-    if k < 2 or n < 2:
-        raise UsageError(f"ranking needs at least 2 planners and 2 problems, got {k} and {n}")
+    if ranking_problem(table):
+        raise UsageError(ranking_problem(table))
     values = table.to_numpy(float)
     ranks = pd.DataFrame(stats.rankdata(values, axis=1), index=table.index, columns=table.columns)
     mean_ranks = ranks.mean(axis=0).sort_values(kind="stable")

@@ -29,6 +29,7 @@ from bench.report.crossproblem import (  # noqa: E402
     performance_profile,
     performance_ratios,
     rank_test,
+    ranking_problem,
     runtime_ecdf,
     scores,
     success_by_stratum,
@@ -51,7 +52,8 @@ class CrossProblemView:
     hits: dict[str, pd.DataFrame]  # resource -> hitting_times
     ert: dict[str, pd.DataFrame]
     ecdf: dict[str, pd.DataFrame]
-    ranks: RankTest
+    ranks: RankTest | None  # None when the run cannot be ranked: `unranked` says why
+    unranked: str = ""
 
 
 def cross_problem_view(
@@ -77,7 +79,8 @@ def cross_problem_view(
         hits=hits,
         ert={r: ert(h) for r, h in hits.items()},
         ecdf={r: runtime_ecdf(h) for r, h in hits.items()},
-        ranks=rank_test(table, posthoc),
+        ranks=None if ranking_problem(table) else rank_test(table, posthoc),
+        unranked=ranking_problem(table),
     )
 
 
@@ -166,7 +169,8 @@ def view_figures(view: CrossProblemView) -> dict[str, plt.Figure]:
             "performance_profile": profile_figure(view.cost_profile, colour)}
     for resource, label in RESOURCE_LABELS.items():
         figs[f"ecdf_{resource}"] = ecdf_figure(view.ecdf[resource], colour, label, view.targets)
-    figs["critical_difference"] = cd_figure(view.ranks)
+    if view.ranks is not None:
+        figs["critical_difference"] = cd_figure(view.ranks)
     return figs
 
 
@@ -265,8 +269,9 @@ def write_cross_problem(view: CrossProblemView, out_dir: Path) -> dict[str, Path
     view.cost_scores.to_csv(tdir / "median_cost_by_problem.csv")
     view.cost_ratios.to_csv(tdir / "performance_ratios.csv")
     view.cost_profile.to_csv(tdir / "performance_profile.csv", index=False)
-    view.ranks.ranks.to_csv(tdir / "ranks_by_problem.csv")
-    view.ranks.pairs().to_csv(tdir / f"posthoc_{view.ranks.posthoc}.csv", index=False)
+    if view.ranks is not None:
+        view.ranks.ranks.to_csv(tdir / "ranks_by_problem.csv")
+        view.ranks.pairs().to_csv(tdir / f"posthoc_{view.ranks.posthoc}.csv", index=False)
     for resource in RESOURCE_LABELS:
         view.ert[resource].to_csv(tdir / f"ert_{resource}.csv", index=False)
         view.ecdf[resource].to_csv(tdir / f"ecdf_{resource}.csv", index=False)
@@ -319,12 +324,15 @@ def view_fragments(view: CrossProblemView, pngs: dict[str, Path], out_dir: Path)
     table(success_display(view.success), "cross-success", "Success per stratum (95 % Wilson interval)")
     figure("success_strata", "success per stratum")
     figure("performance_profile", "performance profile")
-    para(f"Average ranks of median path cost over {test.n_problems} problems (1 = best). "
-         f"{friedman_text(test)}. {posthoc_text(test)}; "
-         f"critical difference (Nemenyi, alpha {test.alpha:g}) = {test.critical_difference:.2f}.")
-    table(ranks_display(test), "cross-ranks", "Average rank")
-    table(pairs_display(test), "cross-pairs", f"Post-hoc comparisons ({test.posthoc})")
-    figure("critical_difference", "critical-difference diagram")
+    if test is None:
+        para(f"Average ranks: none, {view.unranked}.")
+    else:
+        para(f"Average ranks of median path cost over {test.n_problems} problems (1 = best). "
+             f"{friedman_text(test)}. {posthoc_text(test)}; "
+             f"critical difference (Nemenyi, alpha {test.alpha:g}) = {test.critical_difference:.2f}.")
+        table(ranks_display(test), "cross-ranks", "Average rank")
+        table(pairs_display(test), "cross-pairs", f"Post-hoc comparisons ({test.posthoc})")
+        figure("critical_difference", "critical-difference diagram")
     for resource, unit in (("time", "s"), ("effort", "checks")):
         table(ert_display(ert_summary(view, resource), unit), f"cross-ert-{resource}",
               f"Expected running time to each gap target ({RESOURCE_LABELS[resource]})")

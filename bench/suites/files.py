@@ -14,9 +14,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from bench.identity import names_file
+from bench.input_files import readable_file
+from bench.resources import format_bytes
 from bench.suites.model import (
     FORMAT,
     FORMAT_VERSION,
+    MAX_PROBLEMS,
     Difficulty,
     Strata,
     Suite,
@@ -37,6 +41,7 @@ HEADER = (
 )
 BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 VERSIONED = re.compile(r"^(?P<name>.+)-v(?P<version>\d+)$")
+MAX_FILE_BYTES = 256 * 1024 * 1024  # checked before parsing: MAX_PROBLEMS problems of up to 2.6 KB
 PROBLEM_KEYS = ("id", "hash", "stratum", "start", "goal", "world", "vehicle", "cost", "currents",
                 "difficulty")
 
@@ -149,7 +154,9 @@ def _read_point(table: dict[str, Any], key: str, where: str) -> tuple[float, flo
     return (float(raw[0]), float(raw[1]), float(raw[2]))
 
 
-def _read_problem(table: dict[str, Any], n: int, source: str) -> SuiteProblem:
+def _read_problem(table: dict[str, Any], n: int, source: str, hand_written: bool = False) -> SuiteProblem:
+    """A problem of a suite file; its `hash` must match its definition, and may be left out only
+    in a file that says `hand_written = true` (docs/suites.md)."""
     where = f"{source}: problem {n}"
     pid = _need(table, "id", str, where)
     where = f"{source}: problem {pid!r}"
@@ -173,6 +180,10 @@ def _read_problem(table: dict[str, Any], n: int, source: str) -> SuiteProblem:
         difficulty=difficulty,
     )
     stored = table.get("hash")
+    if stored is None and not hand_written:
+        raise SuiteError(f"{where} has no hash; `bench suite make` writes one for every problem, so "
+                         "the file was edited: re-make it, or mark a suite written by hand with "
+                         "hand_written = true at its top")
     if stored is not None and stored != problem.hash:
         raise SuiteError(f"{where}: hash {stored} does not match its definition ({problem.hash}); "
                          "was the file edited? Re-make it with `bench suite make`")
@@ -189,6 +200,11 @@ def suite_from_dict(data: dict[str, Any], source: str = "suite") -> Suite:
     problems = _need(data, "problems", list, source)
     if not problems:
         raise SuiteError(f"{source} holds no problems")
+    if len(problems) > MAX_PROBLEMS:
+        raise SuiteError(f"{source} holds {len(problems):,} problems; a suite holds at most {MAX_PROBLEMS:,}")
+    hand_written = data.get("hand_written", False)
+    if not isinstance(hand_written, bool):
+        raise SuiteError(f"{source}: hand_written must be true or false, got {hand_written!r:.40}")
     strata_raw = data.get("strata", {})
     try:
         strata = Strata.from_dict(strata_raw) if strata_raw else Strata()
@@ -197,7 +213,7 @@ def suite_from_dict(data: dict[str, Any], source: str = "suite") -> Suite:
     return Suite(
         name=str(_need(data, "name", str, source)),
         version=int(_need(data, "version", int, source)),
-        problems=tuple(_read_problem(p, n, source) for n, p in enumerate(problems, start=1)),
+        problems=tuple(_read_problem(p, n, source, hand_written) for n, p in enumerate(problems, start=1)),
         seed=int(data.get("seed", 0)),
         description=str(data.get("description", "")),
         strata=strata,
@@ -206,11 +222,13 @@ def suite_from_dict(data: dict[str, Any], source: str = "suite") -> Suite:
 
 
 def load_suite(path: str | Path) -> Suite:
-    path = Path(path)
+    path = readable_file(path, "suite file", SuiteError)
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise SuiteError(f"suite file {path} holds {format_bytes(size)}; a suite file holds at most "
+                         f"{format_bytes(MAX_FILE_BYTES)} ({MAX_PROBLEMS:,} problems)")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SuiteError(f"suite file not found: {path}") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SuiteError(f"{path} is not a readable TOML suite file: {exc}") from None
     return suite_from_dict(data, str(path))
@@ -243,7 +261,7 @@ def resolve_suite(name_or_path: str | Path) -> Suite:
     """A suite from a file path or a built-in name (`small-train`, or `small-train-v1`)."""
     text = str(name_or_path)
     path = Path(text)
-    if path.suffix == ".toml" or path.is_file() or "/" in text or "\\" in text:
+    if path.suffix == ".toml" or "/" in text or "\\" in text or "\0" in text or names_file(text):
         return load_suite(path)
     files = builtin_suites()
     found = _latest(text, files)

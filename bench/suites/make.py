@@ -23,11 +23,14 @@ import numpy as np
 from bench.cost import PathCost, PathLength
 from bench.errors import UsageError
 from bench.identity import with_file_contents
+from bench.lattice import NODE_BYTES, lattice_shape
 from bench.lattice_problem import resolve_window
 from bench.problem import Problem
 from bench.registry import Registry
+from bench.resources import check_allocation, format_bytes
 from bench.suites.measure import LINE_STEP_M, LX, measure
 from bench.suites.model import (
+    MAX_PROBLEMS,
     NO_CURRENTS,
     Difficulty,
     Strata,
@@ -45,6 +48,10 @@ NAME_RE = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 VERSIONED_RE = re.compile(r"^(?P<name>.+)-v(?P<version>\d+)$")
 ENDPOINT_KEYS = ("start", "goal")
 MAX_SEED = 2**31 - 1
+# Bounds (docs/suites.md): `--problems 1000000000` used to build terrains until memory ran out.
+MAX_TRIES_PER_PROBLEM = 10_000  # pairs drawn per wanted problem: a stratum no world can fill stops
+PROBLEM_BYTES = 8 * 1024  # per problem in memory while a suite is made, written or read (measured 7 KB)
+HEIGHT_CELL_BYTES = 40  # per seabed grid cell of a terrain: heights, cell maxima, their pyramid
 
 
 @dataclass
@@ -162,14 +169,16 @@ def _terrains(
     suite_seed: int,
     vehicle: Vehicle,
     exclude: set[str],
+    reserved: float = 0.0,
 ) -> list[Terrain]:
     """`count` terrains of one world spec, seeded from the suite seed and the spec itself (so a
     spec keeps its terrains when other specs are added); one terrain when the seed is fixed or the
-    world takes none."""
+    world takes none. The first one built tells whether all of them fit the memory budget, with
+    `reserved` bytes already planned (the suite's other terrains and problems)."""
     cls = registry.world_spec(choice.id).load()
     seeded = "seed" in cls.param_names() and "seed" not in choice.params
     if not seeded:
-        return [build_terrain(registry, choice, None, vehicle)]
+        return [build_terrain(registry, choice, None, vehicle)]  # one terrain: within any budget
     rng = np.random.default_rng(
         np.random.SeedSequence(suite_seed, spawn_key=(_sampling_key(choice),))
     )
@@ -183,10 +192,22 @@ def _terrains(
             continue
         seen.add(seed)
         terrain = build_terrain(registry, choice, seed, vehicle)
+        if len(seen) == 1:  # the first one tells what all of them will need
+            check_allocation(reserved + count * terrain_bytes(terrain),
+                             f"a suite's {count:,} terrains of world {choice.text!r} (about "
+                             f"{format_bytes(terrain_bytes(terrain))} each)",
+                             "make fewer problems, or more per terrain (--per-terrain)")
         probe = SuiteProblem("", terrain.component, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         if probe.terrain_key not in exclude:
             out.append(terrain)
     return out
+
+
+def terrain_bytes(terrain: Terrain) -> float:
+    """What a built terrain holds while a suite is made: its lattice and its seabed grid."""
+    world = terrain.world
+    nodes = float(np.prod(lattice_shape(world.bounds, world.lattice_spacing), dtype=float))
+    return nodes * NODE_BYTES + world.heightfield.z.size * HEIGHT_CELL_BYTES
 
 
 def _candidates(
@@ -296,14 +317,15 @@ def make_suite(
     strata = strata or Strata()
     if cost not in COSTS:
         raise SuiteError(f"unknown cost {cost!r}; known: {', '.join(sorted(COSTS))}")
-    if problems < 1:
-        raise SuiteError(f"a suite needs at least one problem, got {problems}")
+    if not 1 <= problems <= MAX_PROBLEMS:
+        raise SuiteError(f"a suite needs at least one problem and holds at most {MAX_PROBLEMS:,}, got {problems:,}")
     if seed < 0:
         raise SuiteError(f"seed must be >= 0, got {seed}")
     if not (min_distance >= 0 and math.isfinite(min_distance)):
         raise SuiteError(f"min_distance must be >= 0 metres, got {min_distance}")
-    if problems_per_terrain < 1 or tries_per_problem < 1:
-        raise SuiteError("problems_per_terrain and tries_per_problem must be >= 1")
+    if not (1 <= problems_per_terrain <= MAX_PROBLEMS and 1 <= tries_per_problem <= MAX_TRIES_PER_PROBLEM):
+        raise SuiteError(f"problems_per_terrain must be 1 to {MAX_PROBLEMS:,} and tries_per_problem 1 to "
+                         f"{MAX_TRIES_PER_PROBLEM:,}, got {problems_per_terrain:,} and {tries_per_problem:,}")
     choices = parse_worlds(worlds)
     if registry is None:
         from bench.plugins import load_registry
@@ -316,14 +338,16 @@ def make_suite(
     selected: list[tuple[int, Terrain, Candidate]] = []
     notes: list[str] = []
     tried: list[int] = []
+    reserved = float(problems * PROBLEM_BYTES)  # the problems, then every world's terrains
     for w, (choice, share) in enumerate(zip(choices, shares, strict=True)):
         if share == 0:
             tried.append(0)
             continue
-        terrains = _terrains(registry, choice, math.ceil(share / problems_per_terrain), seed,
-                             vehicle, excluded_terrains)
+        count = math.ceil(share / problems_per_terrain)
+        terrains = _terrains(registry, choice, count, seed, vehicle, excluded_terrains, reserved)
         if not terrains:
             raise SuiteError(f"world {choice.text!r}: every terrain is excluded")
+        reserved += count * terrain_bytes(terrains[0])
         # strata quotas rotate with the problems shared out so far: balanced over the suite
         quotas = dict(zip(strata.names, _split(share, len(strata.names), offset=sum(shares[:w])),
                           strict=True))

@@ -18,6 +18,7 @@ from bench.vehicle import Vehicle
 
 FORMAT = "seabench-suite"
 FORMAT_VERSION = 1
+MAX_PROBLEMS = 100_000  # problems in a suite: a file of about 90 MB, hours to make (docs/suites.md)
 NO_CURRENTS = Component("none")
 LENGTH_COST = Component("length")
 
