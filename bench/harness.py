@@ -416,6 +416,7 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
         except UsageError as exc:
             problems.append(f"reference: {exc}")
     problems += _size_problems(exp, worlds)
+    problems = list(dict.fromkeys(problems))  # e.g. a bad $BENCH_CURRENT_CHECK_TIMEOUT_S: once
     if problems:
         raise ConfigError(problems[0] if len(problems) == 1 else "\n".join(problems))
     metrics = _select_metrics(exp, registry)
