@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench import storage
-from bench.alarms import alarm
-from bench.currents import build_field
+from bench.alarms import alarm, seconds_from_env
+from bench.currents import CHECK_LIMIT_ENV, CHECK_LIMIT_S, build_field, check_field
 from bench.errors import ConfigError, UnknownName, UsageError, in_context
 from bench.executor import Limits, LocalExecutor, address_space_mb
 from bench.experiment import Entry, Experiment
@@ -77,6 +77,7 @@ class PreparedWorld:
     score_field: CurrentField | None = None
     extrapolations: dict[str, list[str]] = field(default_factory=dict)  # warned of, by field role
     clear_problem: str = ""  # the world's default straight line is already free (ClearProblemWarning)
+    arrows: dict[str, np.ndarray] = field(default_factory=dict)  # what the report draws of the currents
 
 
 @dataclass
@@ -255,12 +256,15 @@ class _Timeout(Exception):
     pass
 
 
-def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_S) -> Any:
+def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_S, hint: str = "") -> Any:
     """Run configuration-time plugin code: a failure (even SystemExit) or a hang becomes one
-    `ConfigError` line naming the plugin; Ctrl-C still interrupts."""
+    `ConfigError` line naming the plugin (a hang's line ends with `hint`); Ctrl-C still
+    interrupts."""
     try:
         with alarm(seconds, _Timeout):
             return fn()
+    except _Timeout:
+        raise ConfigError(f"{what} did not finish within {seconds:g} s" + (f" ({hint})" if hint else "")) from None
     except UnknownName:
         raise  # "unknown planner 'x'; did you mean ...": already says what
     except UsageError as exc:
@@ -405,6 +409,10 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
             where = ", ".join(f"{c:,.0f}" for c in point)
             raise ConfigError(f"{what} {name!r} on world {wname!r}: no current at the {label_} "
                               f"({where}) at start_time_s = {start_time_s:g} s: {why}")
+    with np.errstate(invalid="ignore"):  # the field's contract on a sample, under the alarm
+        guarded(f"{what} {name!r} on world {wname!r}", lambda: check_field(built, pw.world, start_time_s),
+                seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
+                f"checking its velocity() on sample points; ${CHECK_LIMIT_ENV} sets the limit")
     lines = guarded(f"{what} {name!r} on world {wname!r}",
                     lambda: built.extrapolations(pw.world, vehicle, start_time_s, speed))
     from bench.currents import ExtrapolationWarning
@@ -484,6 +492,10 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
             if exp.score_currents is not None:
                 pw.score_currents, pw.score_field = _build_currents(
                     registry, exp.score_currents, pw, exp.start_time_s, "score_currents", exp.vehicle, speed)
+            pw.arrows = guarded(f"currents {pw.currents.name!r} on world {pw.component.name!r}",
+                                lambda pw=pw: _current_arrows(pw, exp.start_time_s),
+                                seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
+                                f"drawing its arrows; ${CHECK_LIMIT_ENV} sets the limit")
         except UsageError as exc:
             problems.append(str(exc))
     for pw in worlds if not problems else ():  # in currents or for time, a free line still has a plan
@@ -496,6 +508,7 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
         except UsageError as exc:
             problems.append(f"reference: {exc}")
     problems += _size_problems(exp, worlds)
+    problems = list(dict.fromkeys(problems))  # e.g. a bad $BENCH_CURRENT_CHECK_TIMEOUT_S: once
     if problems:
         raise ConfigError(problems[0] if len(problems) == 1 else "\n".join(problems))
     metrics = _select_metrics(exp, registry)
@@ -743,8 +756,7 @@ class Runner:
         storage.write_json_atomic(self.run_dir / "manifest.json", man)
         for pw in self.c.worlds:
             storage.save_world(self.run_dir, pw.component.name, pw.world,
-                               pw.world.summary(exp.vehicle.safety_radius),
-                               _current_arrows(pw, exp.start_time_s))
+                               pw.world.summary(exp.vehicle.safety_radius), pw.arrows)
         if self.c.suite is not None:
             from bench.suites import save_suite
 

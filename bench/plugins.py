@@ -17,6 +17,7 @@ import pluggy
 
 from bench import PLUGIN_API, hookspecs
 from bench.errors import PluginAPIWarning, PluginError
+from bench.input_files import readable_file
 from bench.plugin_api import check_declared_api, declared_api
 from bench.registry import HOOKS, Registry
 
@@ -60,10 +61,11 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
             raise
         pm.register(module, name)
     env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    files = [readable_file(p, "plugin file", PluginError) for p in [*env_files, *plugin_files]]
     if probe:
-        probe_third_party(pm, [*env_files, *plugin_files])
+        probe_third_party(pm, files)
     _load_entry_points(pm)
-    for path in [*env_files, *plugin_files]:
+    for path in files:
         module = load_plugin_file(path)
         if pm.is_registered(module) or pm.has_plugin(module.__name__):
             continue
@@ -231,9 +233,7 @@ def _module_name(file: Path) -> str:
 
 
 def load_plugin_file(path: str | os.PathLike) -> ModuleType:
-    file = Path(path)
-    if not file.is_file():
-        raise PluginError(f"plugin file not found: {file}")
+    file = readable_file(path, "plugin file", PluginError)
     name = _module_name(file)
     if name in sys.modules:
         return sys.modules[name]

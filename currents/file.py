@@ -30,7 +30,7 @@ from bench.currents import (
 )
 from bench.errors import CurrentsError, ParameterError
 from bench.geo import GeoFrame
-from bench.params import Choice, Constraint, Interval, Text
+from bench.params import Choice, Constraint, Interval, Text, Vector
 from bench.world import World
 from currents.ocean_files import (
     IndexMap,
@@ -225,11 +225,12 @@ class FileCurrents(CurrentFactory):
     """
 
     param_constraints: ClassVar[dict[str, Constraint]] = {
-        "path": Text(),
-        "grid": Text(),
         "time_origin_s": Interval(-1e12, 1e12),
         "steady": Choice((True, False)),
-        "resolution_m": Interval(1.0, None),
+        "resolution_m": Interval(1.0, 1e7),
+        "path": Text(),
+        "grid": Text(),
+        "anchor": Vector(2, -360.0, 360.0, form="lon,lat in degrees"),
         "max_cells": Interval(2, 2000, integer=True),
         "depth_policy": Choice(DEPTH_POLICIES),
         "surface_layer_m": Interval(0.0, 11_000.0, closed="right"),
