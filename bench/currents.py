@@ -216,10 +216,11 @@ def check_field(built: Any, world: World, t: float) -> None:
     _check_attributes(built)
     ends = np.stack([world.start, world.goal])
     velocity = _velocity(built, ends, t)
-    for label, v in zip(("start", "goal"), velocity, strict=True):
+    for label, point, v in zip(("start", "goal"), ends, velocity, strict=True):
         if not np.all(np.isfinite(v)):
-            raise CurrentsError(f"no current at the {label} (NaN: land or outside the data at "
-                                f"start_time_s = {t:g} s)")
+            why = built.no_data_reasons(point[None], t)[0] or NO_WATER
+            where = ", ".join(f"{c:,.0f}" for c in point)
+            raise CurrentsError(f"no current at the {label} ({where}) at start_time_s = {t:g} s: {why}")
     points = sample_points(world)
     grid = _velocity(built, points, t)
     speed = np.linalg.norm(np.nan_to_num(grid, nan=0.0), axis=-1)

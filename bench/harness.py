@@ -400,21 +400,14 @@ def _build_currents(registry: Registry, entry: Entry | None, pw: PreparedWorld, 
     name = label or cid
     params = guarded(f"{what} {name!r} parameters", lambda: _plain_params(factory.get_params()))
     built = guarded(f"{what} {name!r} on world {wname!r}", lambda: build_field(factory, pw.world))
-    ends = np.stack([pw.world.start, pw.world.goal])
-    with np.errstate(invalid="ignore"):
-        velocity = np.asarray(built.velocity(ends, start_time_s), dtype=float)
-    for label_, point, v in zip(("start", "goal"), ends, velocity, strict=True):
-        if not np.all(np.isfinite(v)):
-            why = guarded(f"{what} {name!r}", lambda p=point: built.no_data_reasons(p[None], start_time_s)[0])
-            where = ", ".join(f"{c:,.0f}" for c in point)
-            raise ConfigError(f"{what} {name!r} on world {wname!r}: no current at the {label_} "
-                              f"({where}) at start_time_s = {start_time_s:g} s: {why}")
     with np.errstate(invalid="ignore"):  # the field's contract on a sample, under the alarm
         guarded(f"{what} {name!r} on world {wname!r}", lambda: check_field(built, pw.world, start_time_s),
                 seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
                 f"checking its velocity() on sample points; ${CHECK_LIMIT_ENV} sets the limit")
     lines = guarded(f"{what} {name!r} on world {wname!r}",
-                    lambda: built.extrapolations(pw.world, vehicle, start_time_s, speed))
+                    lambda: [str(line) for line in built.extrapolations(pw.world, vehicle, start_time_s, speed)],
+                    seconds_from_env(CHECK_LIMIT_ENV, CHECK_LIMIT_S),
+                    f"listing what missions meet beyond its data; ${CHECK_LIMIT_ENV} sets the limit")
     from bench.currents import ExtrapolationWarning
 
     for line in lines:
