@@ -5,21 +5,26 @@ a 3D real vector space over the world's bounds, a state validity checker and a m
 backed by the world's exact collision checker (the sphere at a state, the capsule swept along a
 motion), start and goal with the problem's goal tolerance, and path length (or `problem.cost`) as
 the optimisation objective. Each registered planner is a subclass whose constructor keywords are
-the OMPL planner's settings. This module does not import OMPL, so listing planners and building
-experiments stays fast; the backend is imported by `preload()` in the campaign's parent process
-(so every forked trial inherits it) or on first use.
+the OMPL planner's settings, each declared once in the class's `ompl_params` table
+(`OMPLParam`: default, constraint, doc, OMPL setter, tuning range), from which its `__init__`
+signature, `param_constraints`, `tuning_space`, `configure` and the docstring's parameter list
+follow. This module does not import OMPL, so listing planners and building experiments stays
+fast; the backend is imported by `preload()` in the campaign's parent process (so every forked
+trial inherits it) or on first use.
 """
 
 from __future__ import annotations
 
 import gc
+import inspect
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from bench.cost import PathLength
 from bench.errors import ParameterError
 from bench.flyability import impossible_under_limits
 from bench.hookspecs import hookimpl
-from bench.params import Choice, Interval, Real
+from bench.params import Choice, Constraint, Distribution, Interval, Real
 from bench.planner import Planner, PlannerCapabilities
 from bench.problem import Problem
 from bench.registry import PlannerSpec
@@ -34,6 +39,94 @@ STATE_SPACES = ("real", "owen", "vana", "vanaowen")
 _BOOL = Choice((True, False))
 _RANGE = Interval(0.0, 1e7)  # metres; 0 (like None) lets OMPL choose 20% of the longest extent
 _FRACTION = Interval(0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class OMPLParam:
+    """One setting of an OMPL wrapper, declared once.
+
+    `setter` names the OMPL planner's method that applies it (`configure` calls it with the
+    value as a bool, int or float, as the constraint says; a value of None is not set, so OMPL
+    keeps its own default); "" marks a setting seabench applies itself (simplify, the state
+    space). `tune` is its range in `bench tune`'s space (None: not tuned)."""
+
+    default: Any
+    constraint: Constraint
+    doc: str
+    setter: str = ""
+    tune: Distribution | None = None
+
+    def for_ompl(self, value: Any) -> bool | int | float:
+        if isinstance(self.constraint, Choice):
+            return bool(value)
+        if isinstance(self.constraint, Interval) and self.constraint.integer:
+            return int(value)
+        return float(value)
+
+    @property
+    def annotation(self) -> str:
+        if isinstance(self.constraint, Choice):
+            return " | ".join(sorted({type(o).__name__ for o in self.constraint.options}))
+        kind = "int" if isinstance(self.constraint, Interval) and self.constraint.integer else "float"
+        return f"{kind} | None" if self.default is None else kind
+
+
+# seabench's own settings, common to every wrapper (last in each signature, as before the tables)
+_SIMPLIFY = {"simplify": OMPLParam(False, _BOOL, "run OMPL's PathSimplifier on the solution "
+                                   "(shortcutting, vertex reduction, B-spline smoothing) after "
+                                   "planning; its time is reported as `stats[\"simplify_time_s\"]`.")}
+_STOP = {"stop_at_first_solution": OMPLParam(False, _BOOL, "(optimizing planners) stop at the first "
+                                             "solution instead of using the whole budget, by setting "
+                                             "the objective's cost threshold to infinity.")}
+_SPACE = {"state_space": OMPLParam("real", Choice(STATE_SPACES), "\"real\" (R^3, straight motions, the "
+                                   "default) or a 3D Dubins-airplane space built from the vehicle's "
+                                   "`min_turn_radius` and climb / dive limits: \"owen\" (Owen, Beard and "
+                                   "McLain 2014), \"vana\" (Vana et al. 2020), \"vanaowen\" (Moll's hybrid). "
+                                   "Motions are the space's curves, checked densely; the returned path "
+                                   "is the dense flown path. Only RRT, RRT-Connect and RRT* work in these "
+                                   "spaces in OMPL 2.0.1 (docs/ompl.md).")}
+_ANYTIME_COMMON = {**_SIMPLIFY, **_STOP, **_SPACE}
+_FIRST_SOLUTION_COMMON = {**_SIMPLIFY, **_SPACE}  # planners that end at their first solution anyway
+
+
+def _range(tune: Distribution | None = None) -> OMPLParam:
+    return OMPLParam(None, _RANGE, "longest tree edge in metres; None lets OMPL use 20% of the "
+                     "world's longest extent.", "setRange", tune)
+
+
+def _goal_bias(tune: Distribution | None = None) -> OMPLParam:
+    return OMPLParam(0.05, _FRACTION, "probability of sampling the goal.", "setGoalBias", tune)
+
+
+def _flag(default: bool, doc: str, setter: str) -> OMPLParam:
+    return OMPLParam(default, _BOOL, doc, setter)
+
+
+def _derive_from_table(cls: type[OMPLPlanner]) -> None:
+    """`__init__` (with the table's signature: it only stores its keywords), `param_constraints`,
+    `tuning_space` and the docstring's parameter list, from `cls.ompl_params`."""
+    table = cls.ompl_params
+    positional = inspect.Parameter.POSITIONAL_OR_KEYWORD
+    signature = inspect.Signature([
+        inspect.Parameter("self", positional),
+        *(inspect.Parameter(name, positional, default=p.default, annotation=p.annotation)
+          for name, p in table.items()),
+    ])
+
+    def __init__(self: OMPLPlanner, *args: Any, **kwargs: Any) -> None:
+        bound = signature.bind(self, *args, **kwargs)
+        bound.apply_defaults()
+        for name, value in list(bound.arguments.items())[1:]:
+            setattr(self, name, value)
+
+    __init__.__signature__ = signature  # type: ignore[attr-defined]
+    __init__.__qualname__ = f"{cls.__qualname__}.__init__"
+    __init__.__doc__ = f"Store the parameters of {cls.__name__} (generated from `ompl_params`)."
+    cls.__init__ = __init__  # type: ignore[method-assign]
+    cls.param_constraints = {name: p.constraint for name, p in table.items()}
+    cls.tuning_space = {name: p.tune for name, p in table.items() if p.tune is not None}
+    listed = "\n".join(f"{name} : {p.doc} Default {p.default!r}." for name, p in table.items())
+    cls.__doc__ = f"{inspect.cleandoc(cls.__doc__ or '')}\n\nParameters\n----------\n{listed}\n"
 
 
 AUV_RADIUS_MARGIN = 1.01  # the AUV spaces' turning radius: the vehicle's x this
@@ -56,23 +149,15 @@ def ompl_seed(seed: int) -> int:
     return int(seed) % _SEED_MODULUS + 1
 
 
+
 class OMPLPlanner(Planner):
     """Adapter over one OMPL geometric planner; subclasses name it and apply their settings.
 
     One iteration of the termination contract is one evaluation of OMPL's termination condition,
     which OMPL's planners do once per loop of `solve` (for PRM*, once per state or motion check).
 
-    Parameters common to all subclasses
-    -----------------------------------
-    simplify : run OMPL's PathSimplifier on the solution (shortcutting, vertex reduction,
-        B-spline smoothing) after planning; its time is reported as `stats["simplify_time_s"]`.
-    stop_at_first_solution : (optimizing planners) stop at the first solution instead of using
-        the whole budget, by setting the objective's cost threshold to infinity.
-    state_space : "real" (R^3, straight motions, the default) or a 3D Dubins-airplane space built
-        from the vehicle's `min_turn_radius` and climb / dive limits: "owen" (Owen, Beard and
-        McLain 2014), "vana" (Vana et al. 2020), "vanaowen" (Moll's hybrid). Motions are the
-        space's curves, checked densely; the returned path is the dense flown path. Only RRT,
-        RRT-Connect and RRT* work in these spaces in OMPL 2.0.1 (docs/ompl.md).
+    Subclasses declare their settings in `ompl_params` (`OMPLParam`), once: the table gives their
+    `__init__`, `param_constraints`, `tuning_space`, `configure` and the parameter list below.
     """
 
     ompl_class: ClassVar[str] = ""  # the class name in ompl.geometric
@@ -89,18 +174,12 @@ class OMPLPlanner(Planner):
     auv_spaces: ClassVar[bool] = False
     stop_at_first_solution: bool = False  # class default for planners without this parameter
     state_space: str = "real"
-    param_constraints: ClassVar[dict[str, Interval | Choice]] = {
-        "simplify": _BOOL,
-        "stop_at_first_solution": _BOOL,
-        "state_space": Choice(STATE_SPACES),
-    }
+    ompl_params: ClassVar[dict[str, OMPLParam]] = _ANYTIME_COMMON
 
-    def __init__(
-        self, simplify: bool = False, stop_at_first_solution: bool = False, state_space: str = "real"
-    ):
-        self.simplify = simplify
-        self.stop_at_first_solution = stop_at_first_solution
-        self.state_space = state_space
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "ompl_params" in cls.__dict__:  # a subclass without a table of its own inherits all
+            _derive_from_table(cls)
 
     def validate_params(self) -> None:
         super().validate_params()
@@ -111,7 +190,12 @@ class OMPLPlanner(Planner):
             )
 
     def configure(self, planner: Any) -> None:
-        """Apply this object's parameters through OMPL's explicit setters (`params()` fails)."""
+        """Apply this object's parameters through OMPL's explicit setters (`params()` fails), in
+        the table's order; setters only: BIT*'s getters segfault before `setup`."""
+        for name, param in self.ompl_params.items():
+            value = getattr(self, name)
+            if param.setter and value is not None:
+                getattr(planner, param.setter)(param.for_ompl(value))
 
     @classmethod
     def preload(cls) -> None:
@@ -167,31 +251,16 @@ class OMPLPlanner(Planner):
         return result
 
 
-_RRTSTAR_CONSTRAINTS: dict[str, Interval | Choice] = {
-    **OMPLPlanner.param_constraints,
-    "range": _RANGE,
-    "goal_bias": _FRACTION,
-    "rewire_factor": Interval(1.0, 100.0),
-    "use_k_nearest": _BOOL,
-    "delay_collision_checking": _BOOL,
-}  # state_space comes with OMPLPlanner.param_constraints
+
+
+_derive_from_table(OMPLPlanner)
 _NOT_OPTIMIZING = PlannerCapabilities(
     optimizing=False, anytime=False, deterministic_given_seed=False, needs_fresh_process=True
 )
 
 
-def _set_range(planner: Any, value: float | None) -> None:
-    if value is not None:  # None (or 0): OMPL picks 20% of the space's longest extent
-        planner.setRange(float(value))
-
-
 class RRT(OMPLPlanner):
     """RRT: the first solution of a rapidly-exploring random tree (not optimizing).
-
-    Parameters
-    ----------
-    range : longest tree edge in metres; None lets OMPL use 20% of the world's longest extent.
-    goal_bias : probability of sampling the goal.
 
     Reference: S. M. LaValle, "Rapidly-exploring random trees", TR 98-11, Iowa State, 1998.
     """
@@ -199,36 +268,11 @@ class RRT(OMPLPlanner):
     ompl_class = "RRT"
     capabilities = _NOT_OPTIMIZING
     auv_spaces = True
-    param_constraints = {
-        "simplify": _BOOL,
-        "range": _RANGE,
-        "goal_bias": _FRACTION,
-        "state_space": Choice(STATE_SPACES),
-    }
-
-    def __init__(
-        self,
-        range: float | None = None,
-        goal_bias: float = 0.05,
-        simplify: bool = False,
-        state_space: str = "real",
-    ):
-        self.range = range
-        self.goal_bias = goal_bias
-        self.simplify = simplify
-        self.state_space = state_space
-
-    def configure(self, planner: Any) -> None:
-        _set_range(planner, self.range)
-        planner.setGoalBias(float(self.goal_bias))
+    ompl_params = {"range": _range(), "goal_bias": _goal_bias(), **_FIRST_SOLUTION_COMMON}
 
 
 class RRTConnect(OMPLPlanner):
     """RRT-Connect: two trees grown towards each other; fast first solutions, not optimizing.
-
-    Parameters
-    ----------
-    range : longest tree edge in metres; None lets OMPL choose.
 
     Reference: J. J. Kuffner and S. M. LaValle, "RRT-Connect", ICRA 2000.
     """
@@ -236,29 +280,23 @@ class RRTConnect(OMPLPlanner):
     ompl_class = "RRTConnect"
     capabilities = _NOT_OPTIMIZING
     auv_spaces = True
-    param_constraints = {"simplify": _BOOL, "range": _RANGE, "state_space": Choice(STATE_SPACES)}
+    ompl_params = {"range": _range(), **_FIRST_SOLUTION_COMMON}
 
-    def __init__(
-        self, range: float | None = None, simplify: bool = False, state_space: str = "real"
-    ):
-        self.range = range
-        self.simplify = simplify
-        self.state_space = state_space
 
-    def configure(self, planner: Any) -> None:
-        _set_range(planner, self.range)
+_RRTSTAR_OWN = {  # `bench tune`'s space (docs/tuning.md) is range, goal_bias and rewire_factor;
+    # None for range (OMPL's 20 % of the extent) is not in it
+    "range": _range(Real(100.0, 10_000.0, log=True)),
+    "goal_bias": _goal_bias(Real(0.0, 0.3)),
+    "rewire_factor": OMPLParam(1.1, Interval(1.0, 100.0), "scales the rewiring radius (or k) above "
+                               "the optimality bound; >= 1.", "setRewireFactor", Real(1.0, 3.0)),
+    "use_k_nearest": _flag(True, "rewire the k nearest neighbours instead of a radius.", "setKNearest"),
+    "delay_collision_checking": _flag(True, "check a candidate parent's edge only when it would be "
+                                      "chosen.", "setDelayCC"),
+}
 
 
 class RRTstar(OMPLPlanner):
     """RRT*: an RRT that rewires its tree, asymptotically optimal; anytime.
-
-    Parameters
-    ----------
-    range : longest tree edge in metres; None lets OMPL choose.
-    goal_bias : probability of sampling the goal.
-    rewire_factor : scales the rewiring radius (or k) above the optimality bound; >= 1.
-    use_k_nearest : rewire the k nearest neighbours instead of a radius.
-    delay_collision_checking : check a candidate parent's edge only when it would be chosen.
 
     Reference: S. Karaman and E. Frazzoli, "Sampling-based algorithms for optimal motion
     planning", IJRR 30(7), 2011.
@@ -266,40 +304,7 @@ class RRTstar(OMPLPlanner):
 
     ompl_class = "RRTstar"
     auv_spaces = True
-    param_constraints = _RRTSTAR_CONSTRAINTS
-    # `bench tune`'s space (docs/tuning.md); None for range (OMPL's 20 % of the extent) is not in it
-    tuning_space: ClassVar[dict[str, Real]] = {
-        "range": Real(100.0, 10_000.0, log=True),
-        "goal_bias": Real(0.0, 0.3),
-        "rewire_factor": Real(1.0, 3.0),
-    }
-
-    def __init__(
-        self,
-        range: float | None = None,
-        goal_bias: float = 0.05,
-        rewire_factor: float = 1.1,
-        use_k_nearest: bool = True,
-        delay_collision_checking: bool = True,
-        simplify: bool = False,
-        stop_at_first_solution: bool = False,
-        state_space: str = "real",
-    ):
-        self.range = range
-        self.goal_bias = goal_bias
-        self.rewire_factor = rewire_factor
-        self.use_k_nearest = use_k_nearest
-        self.delay_collision_checking = delay_collision_checking
-        self.simplify = simplify
-        self.stop_at_first_solution = stop_at_first_solution
-        self.state_space = state_space
-
-    def configure(self, planner: Any) -> None:
-        _set_range(planner, self.range)
-        planner.setGoalBias(float(self.goal_bias))
-        planner.setRewireFactor(float(self.rewire_factor))
-        planner.setKNearest(bool(self.use_k_nearest))
-        planner.setDelayCC(bool(self.delay_collision_checking))
+    ompl_params = {**_RRTSTAR_OWN, **_ANYTIME_COMMON}
 
 
 class InformedRRTstar(RRTstar):
@@ -318,9 +323,6 @@ class InformedRRTstar(RRTstar):
 class SORRTstar(RRTstar):
     """Sorted Informed RRT*: informed RRT* that sorts each batch of samples by heuristic cost.
 
-    Parameters as `RRTstar`, plus
-    batch_size : samples per sorted batch.
-
     Known hazard: OMPL 2.0.1's SORRTstar sometimes never returns from `solve` even with a time
     limit; the harness's hard wall-clock kill records that trial as a timeout.
 
@@ -330,35 +332,12 @@ class SORRTstar(RRTstar):
 
     ompl_class = "SORRTstar"
     auv_spaces = False  # informed sampler, as InformedRRTstar
-    param_constraints = {**_RRTSTAR_CONSTRAINTS, "batch_size": Interval(1, 1_000_000, integer=True)}
-
-    def __init__(
-        self,
-        range: float | None = None,
-        goal_bias: float = 0.05,
-        rewire_factor: float = 1.1,
-        use_k_nearest: bool = True,
-        delay_collision_checking: bool = True,
-        batch_size: int = 100,
-        simplify: bool = False,
-        stop_at_first_solution: bool = False,
-        state_space: str = "real",
-    ):
-        super().__init__(
-            range=range,
-            goal_bias=goal_bias,
-            rewire_factor=rewire_factor,
-            use_k_nearest=use_k_nearest,
-            delay_collision_checking=delay_collision_checking,
-            simplify=simplify,
-            stop_at_first_solution=stop_at_first_solution,
-            state_space=state_space,
-        )
-        self.batch_size = batch_size
-
-    def configure(self, planner: Any) -> None:
-        super().configure(planner)
-        planner.setBatchSize(int(self.batch_size))
+    ompl_params = {
+        **_RRTSTAR_OWN,
+        "batch_size": OMPLParam(100, Interval(1, 1_000_000, integer=True), "samples per sorted batch.",
+                                "setBatchSize"),
+        **_ANYTIME_COMMON,
+    }
 
 
 class AORRTC(OMPLPlanner):
@@ -368,94 +347,39 @@ class AORRTC(OMPLPlanner):
     (every seed tried on a 2 km ridge world, with ranges from 100 m up; ompl/ompl#1282, #1471).
     Register it from a plugin once OMPL is fixed: `PlannerSpec("aorrtc", AORRTC)`.
 
-    Parameters
-    ----------
-    range : longest tree edge in metres; None lets OMPL choose.
-
     Reference: T. S. Wilson, W. Thomason, Z. Kingston and J. D. Gammell, "AORRTC: Almost-surely
     asymptotically optimal planning with RRT-Connect", 2025.
     """
 
     ompl_class = "AORRTC"
-    param_constraints = {**OMPLPlanner.param_constraints, "range": _RANGE}
-
-    def __init__(
-        self,
-        range: float | None = None,
-        simplify: bool = False,
-        stop_at_first_solution: bool = False,
-        state_space: str = "real",
-    ):
-        self.range = range
-        self.simplify = simplify
-        self.stop_at_first_solution = stop_at_first_solution
-        self.state_space = state_space
-
-    def configure(self, planner: Any) -> None:
-        _set_range(planner, self.range)
+    ompl_params = {"range": _range(), **_ANYTIME_COMMON}
 
 
 class BITstar(OMPLPlanner):
     """BIT*: batch informed trees, a heuristic graph search over batches of samples; anytime.
-
-    Parameters
-    ----------
-    samples_per_batch : informed samples added per batch.
-    rewire_factor : scales the connection radius (or k); >= 1.
-    use_k_nearest : connect to the k nearest samples instead of a radius.
-    strict_queue_ordering : re-sort the edge queue on every rewiring (slower, exact ordering).
-    pruning : prune samples and vertices that cannot improve the solution.
-    prune_threshold_fraction : relative cost improvement that triggers a prune.
-    delay_rewiring : delay rewiring until a first solution exists.
 
     Reference: J. D. Gammell, T. D. Barfoot and S. S. Srinivasa, "Batch Informed Trees (BIT*)",
     IJRR 39(5), 2020.
     """
 
     ompl_class = "BITstar"
-    param_constraints = {
-        **OMPLPlanner.param_constraints,
-        "samples_per_batch": Interval(1, 1_000_000, integer=True),
-        "rewire_factor": Interval(1.0, 100.0),
-        "use_k_nearest": _BOOL,
-        "strict_queue_ordering": _BOOL,
-        "pruning": _BOOL,
-        "prune_threshold_fraction": _FRACTION,
-        "delay_rewiring": _BOOL,
+    ompl_params = {
+        "samples_per_batch": OMPLParam(100, Interval(1, 1_000_000, integer=True),
+                                       "informed samples added per batch.", "setSamplesPerBatch"),
+        "rewire_factor": OMPLParam(1.1, Interval(1.0, 100.0), "scales the connection radius (or k); "
+                                   ">= 1.", "setRewireFactor"),
+        "use_k_nearest": _flag(True, "connect to the k nearest samples instead of a radius.",
+                               "setUseKNearest"),
+        "strict_queue_ordering": _flag(True, "re-sort the edge queue on every rewiring (slower, exact "
+                                       "ordering).", "setStrictQueueOrdering"),
+        "pruning": _flag(True, "prune samples and vertices that cannot improve the solution.",
+                         "setPruning"),
+        "prune_threshold_fraction": OMPLParam(0.05, _FRACTION, "relative cost improvement that "
+                                              "triggers a prune.", "setPruneThresholdFraction"),
+        "delay_rewiring": _flag(False, "delay rewiring until a first solution exists.",
+                                "setDelayRewiringUntilInitialSolution"),
+        **_ANYTIME_COMMON,
     }
-
-    def __init__(
-        self,
-        samples_per_batch: int = 100,
-        rewire_factor: float = 1.1,
-        use_k_nearest: bool = True,
-        strict_queue_ordering: bool = True,
-        pruning: bool = True,
-        prune_threshold_fraction: float = 0.05,
-        delay_rewiring: bool = False,
-        simplify: bool = False,
-        stop_at_first_solution: bool = False,
-        state_space: str = "real",
-    ):
-        self.samples_per_batch = samples_per_batch
-        self.rewire_factor = rewire_factor
-        self.use_k_nearest = use_k_nearest
-        self.strict_queue_ordering = strict_queue_ordering
-        self.pruning = pruning
-        self.prune_threshold_fraction = prune_threshold_fraction
-        self.delay_rewiring = delay_rewiring
-        self.simplify = simplify
-        self.stop_at_first_solution = stop_at_first_solution
-        self.state_space = state_space
-
-    def configure(self, planner: Any) -> None:  # setters only: BITstar getters segfault pre-setup
-        planner.setSamplesPerBatch(int(self.samples_per_batch))
-        planner.setRewireFactor(float(self.rewire_factor))
-        planner.setUseKNearest(bool(self.use_k_nearest))
-        planner.setStrictQueueOrdering(bool(self.strict_queue_ordering))
-        planner.setPruning(bool(self.pruning))
-        planner.setPruneThresholdFraction(float(self.prune_threshold_fraction))
-        planner.setDelayRewiringUntilInitialSolution(bool(self.delay_rewiring))
 
 
 class PRMstar(OMPLPlanner):
@@ -476,15 +400,6 @@ class PRMstar(OMPLPlanner):
 class FMT(OMPLPlanner):
     """FMT*: fast marching tree over a fixed batch of samples; asymptotically optimal in n.
 
-    Parameters
-    ----------
-    num_samples : samples drawn up front.
-    radius_multiplier : scales the connection radius (or k) above the optimality bound.
-    nearest_k : connect to the k nearest samples instead of a radius.
-    cache_collision_checks : remember failed edges.
-    heuristics : order the wavefront by cost-to-come plus cost-to-go.
-    extended : add samples and continue when the first batch finds no solution.
-
     Reference: L. Janson, E. Schmerling, A. Clark and M. Pavone, "Fast marching tree", IJRR
     34(7), 2015.
     """
@@ -493,44 +408,18 @@ class FMT(OMPLPlanner):
     capabilities = PlannerCapabilities(
         optimizing=True, anytime=False, deterministic_given_seed=False, needs_fresh_process=True
     )
-    param_constraints = {
-        "simplify": _BOOL,
-        "num_samples": Interval(2, 1_000_000, integer=True),
-        "radius_multiplier": Interval(0.1, 100.0),
-        "nearest_k": _BOOL,
-        "cache_collision_checks": _BOOL,
-        "heuristics": _BOOL,
-        "extended": _BOOL,
-        "state_space": Choice(STATE_SPACES),
+    ompl_params = {
+        "num_samples": OMPLParam(1000, Interval(2, 1_000_000, integer=True), "samples drawn up front.",
+                                 "setNumSamples"),
+        "radius_multiplier": OMPLParam(1.1, Interval(0.1, 100.0), "scales the connection radius (or k) "
+                                       "above the optimality bound.", "setRadiusMultiplier"),
+        "nearest_k": _flag(True, "connect to the k nearest samples instead of a radius.", "setNearestK"),
+        "cache_collision_checks": _flag(True, "remember failed edges.", "setCacheCC"),
+        "heuristics": _flag(False, "order the wavefront by cost-to-come plus cost-to-go.", "setHeuristics"),
+        "extended": _flag(True, "add samples and continue when the first batch finds no solution.",
+                          "setExtendedFMT"),
+        **_FIRST_SOLUTION_COMMON,
     }
-
-    def __init__(
-        self,
-        num_samples: int = 1000,
-        radius_multiplier: float = 1.1,
-        nearest_k: bool = True,
-        cache_collision_checks: bool = True,
-        heuristics: bool = False,
-        extended: bool = True,
-        simplify: bool = False,
-        state_space: str = "real",
-    ):
-        self.num_samples = num_samples
-        self.radius_multiplier = radius_multiplier
-        self.nearest_k = nearest_k
-        self.cache_collision_checks = cache_collision_checks
-        self.heuristics = heuristics
-        self.extended = extended
-        self.simplify = simplify
-        self.state_space = state_space
-
-    def configure(self, planner: Any) -> None:
-        planner.setNumSamples(int(self.num_samples))
-        planner.setRadiusMultiplier(float(self.radius_multiplier))
-        planner.setNearestK(bool(self.nearest_k))
-        planner.setCacheCC(bool(self.cache_collision_checks))
-        planner.setHeuristics(bool(self.heuristics))
-        planner.setExtendedFMT(bool(self.extended))
 
 
 PLANNERS: dict[str, tuple[type[OMPLPlanner], str]] = {
