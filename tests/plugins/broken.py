@@ -12,6 +12,9 @@ import time
 import numpy as np
 
 from bench import Interval, Planner, PlannerCapabilities, PlanResult, PlanStatus, WorldFactory
+from bench.cost import CostModel
+from bench.currents import CurrentFactory, CurrentField
+from bench.smoothing import Smoother
 from bench.terrain import Heightfield
 from bench.world import World
 from tests.conftest import hill_world
@@ -169,3 +172,142 @@ class UnseededWorld(_SmallWorld):
         hf = w.heightfield
         z = hf.z + np.random.default_rng().uniform(0, 1, hf.z.shape)
         return World("noisy", Heightfield(hf.x, hf.y, z), w.bounds, w.start, w.goal, w.lattice_spacing)
+
+
+# -- currents, costs and smoothers, each broken in one way ---------------------------------------------
+class _Drift(CurrentField):
+    """x-current `u` m/s everywhere; well behaved unless a subclass says otherwise."""
+
+    steady = True
+
+    def __init__(self, u: float):
+        self.u = u
+        self.max_speed = abs(u)
+
+    def velocity(self, points, t=0.0):
+        shape = np.broadcast_shapes(np.shape(points)[:-1], np.shape(t))
+        out = np.zeros((*shape, 3))
+        out[..., 0] = self.u
+        return out
+
+
+class GoodCurrents(CurrentFactory):
+    field_type = _Drift
+
+    def __init__(self, u: float = 0.3):
+        self.u = u
+
+    def build(self, world):
+        return self.field_type(self.u)
+
+
+class _TwoComponents(_Drift):
+    def velocity(self, points, t=0.0):
+        return super().velocity(points, t)[..., :2]
+
+
+class _HalfNaN(_Drift):
+    def velocity(self, points, t=0.0):
+        out = super().velocity(points, t)
+        out[..., 2] = np.where(np.asarray(points)[..., 0] > 2000.0, np.nan, 0.0)  # w only
+        return out
+
+
+class _Faster(_Drift):
+    def velocity(self, points, t=0.0):
+        return 2.0 * super().velocity(points, t)  # twice its declared max_speed
+
+
+class _Tidal(_Drift):  # still declares steady = True
+    def velocity(self, points, t=0.0):
+        return super().velocity(points, t) * np.cos(np.asarray(t, float) / 3600.0)[..., None]
+
+
+class _Noisy(_Drift):
+    def velocity(self, points, t=0.0):
+        return super().velocity(points, t) + np.random.default_rng().uniform(0, 1e-3)
+
+
+class WrongShapeCurrents(GoodCurrents):
+    field_type = _TwoComponents
+
+
+class PartlyNaNCurrents(GoodCurrents):
+    field_type = _HalfNaN
+
+
+class FasterThanDeclaredCurrents(GoodCurrents):
+    field_type = _Faster
+
+
+class UnsteadySteadyCurrents(GoodCurrents):
+    field_type = _Tidal
+
+
+class UnseededCurrents(GoodCurrents):
+    field_type = _Noisy
+
+
+class GoodCost(CostModel):
+    """Length, with the time at the vehicle's speed."""
+
+    uses_currents = False
+
+    def __init__(self, weight: float = 1.0):
+        self.weight = weight
+
+    @property
+    def lb_per_metre(self) -> float:
+        return self.weight
+
+    def _time_cost(self, a, b, depart):
+        length = np.linalg.norm(b - a, axis=-1)
+        return length / self.vehicle.speed, self.weight * length
+
+
+class NegativeCost(GoodCost):
+    def _time_cost(self, a, b, depart):
+        seconds, cost = super()._time_cost(a, b, depart)
+        return seconds, cost - 500.0  # short segments cost less than nothing
+
+
+class PathCostIsNotTheSum(GoodCost):
+    def path_cost(self, path):
+        return 0.9 * super().path_cost(path)
+
+
+class InadmissibleCost(GoodCost):
+    @property
+    def lb_per_metre(self) -> float:
+        return 1.5 * self.weight  # above the true cost of a metre
+
+
+class GoodSmoother(Smoother):
+    """Drops the middle waypoint of every three when the shortcut is free."""
+
+    def __init__(self, keep_every: int = 2):
+        self.keep_every = keep_every
+
+    def smooth(self, path, problem):
+        out = np.vstack([path[:-1:self.keep_every], path[-1:]])
+        if not problem.checker.validate_path(out)[0]:
+            self.fallback_ = "the shortcut collides"
+            return path
+        return out
+
+
+class MovesTheEnd(GoodSmoother):
+    def smooth(self, path, problem):
+        return np.vstack([path[:-1], path[-1] + [0.0, 0.0, 50.0]])
+
+
+class StraightThroughTheRidge(GoodSmoother):
+    def smooth(self, path, problem):
+        return np.vstack([path[0], path[-1]])  # no check, no fallback
+
+
+class UnseededSmoother(GoodSmoother):
+    def smooth(self, path, problem):
+        out = path.copy()
+        out[1:-1, 2] += np.random.default_rng().uniform(0.0, 5.0)
+        return out
