@@ -58,8 +58,11 @@ def _registry():
 @app.callback()
 def _main(
     plugin: Annotated[
-        list[Path] | None,
-        typer.Option("--plugin", help="Load a plugin from a .py file (repeatable). Also: $BENCH_PLUGINS."),
+        list[str] | None,
+        typer.Option("--plugin", help="Load a plugin from a .py file, or an installed plugin by its entry-point "
+                     "name; no:NAME blocks plugin NAME (repeatable). Also: $BENCH_PLUGINS. "
+                     "$BENCH_DISABLE_PLUGIN_AUTOLOAD=1: no installed plugins unless named; "
+                     "$BENCH_TRACE_PLUGINS=1: print every hook call."),
     ] = None,
 ) -> None:
     _state["plugins"] = list(plugin or [])
@@ -202,10 +205,10 @@ def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
 
 def _plugin_files() -> tuple[str, ...]:
     """Plugin files from $BENCH_PLUGINS and --plugin, for workers that must load them (Dask)."""
-    from bench.plugins import PLUGINS_ENV
+    from bench.plugins import PLUGINS_ENV, plugin_files_of
 
     env = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
-    return (*env, *(str(p) for p in _state["plugins"]))
+    return tuple(plugin_files_of([*env, *_state["plugins"]]))
 
 
 class ProgressView:
@@ -450,59 +453,81 @@ def _params_text(cls: type, overrides: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in defaults.items()) or "-"
 
 
+_LISTED = (  # (title, Registry table, kind in Registry.sources)
+    ("Planners", "planners", "planner"), ("Worlds", "worlds", "world"),
+    ("Currents", "currents", "currents"), ("Costs", "costs", "cost"), ("Smoothers", "smoothers", "smoother"),
+)
+
+
 @app.command("list")
 def list_cmd() -> None:
-    """Show every planner, world and metric with its source plugin and parameters, then the
-    current fields, costs and smoothers."""
+    """Show every planner, world, metric, current field, cost and smoother with the plugin it
+    comes from and its parameters (defaults) or, for a metric, its columns."""
     registry, _, _ = _registry()
-    for kind, specs in (("Planners", registry.planners), ("Worlds", registry.worlds)):
-        table = Table(title=kind, title_justify="left", show_lines=False)
+    for title, attr, kind in _LISTED:
+        table = Table(title=title, title_justify="left", show_lines=False)
         table.add_column("id", style="bold cyan")
         table.add_column("source")
         table.add_column("description")
         table.add_column("parameters (defaults)")
-        for sid, spec in sorted(specs.items()):
-            try:
+        for sid, spec in sorted(getattr(registry, attr).items()):
+            try:  # a "module:Class" is imported here: the built-ins' modules are light
                 params = _params_text(spec.load(), spec.kwargs)
             except BenchError as exc:
                 params = safe_text(exc, "red")
-            table.add_row(*safe_cells([sid, registry.sources[(kind[:-1].lower(), sid)], spec.description, params]))
+            table.add_row(*safe_cells([sid, registry.sources[(kind, sid)], spec.description, params]))
         out.print(table)
-    table = Table(title="Metrics", title_justify="left")
-    for col in ("id", "source", "description", "columns"):
-        table.add_column(col, style="bold cyan" if col == "id" else None)
-    for mid, spec in sorted(registry.metrics.items()):
-        table.add_row(*safe_cells([mid, registry.sources[("metric", mid)], spec.description,
-                                   ", ".join(c.name for c in spec.columns)]))
-    out.print(table)
-    table = Table(title="Currents, costs and smoothers", title_justify="left")
-    for col in ("kind", "id", "source", "description"):
-        table.add_column(col, style="bold cyan" if col == "id" else None)
-    for kind, specs in (("currents", registry.currents), ("cost", registry.costs), ("smoother", registry.smoothers)):
-        for sid, spec in sorted(specs.items()):  # not loaded: their modules may be heavy (xarray)
-            table.add_row(kind, sid, registry.sources[(kind, sid)], spec.description)
-    out.print(table)
+        if title == "Worlds":
+            table = Table(title="Metrics", title_justify="left")
+            for col in ("id", "source", "description", "columns"):
+                table.add_column(col, style="bold cyan" if col == "id" else None)
+            for mid, metric in sorted(registry.metrics.items()):
+                table.add_row(*safe_cells([mid, registry.sources[("metric", mid)], metric.description,
+                                           ", ".join(c.name for c in metric.columns)]))
+            out.print(table)
 
 
 @app.command()
 def plugins() -> None:
-    """Show every loaded plugin, its distribution, the plugin API it declares and its hooks."""
+    """Show every loaded plugin: where it comes from (built-in, an installed package's entry
+    point, a file), the plugin API it declares, and the ids it registered by kind."""
     from bench import PLUGIN_API
     from bench.plugin_api import declared_api
-    from bench.plugins import DEFAULT_PLUGINS
+    from bench.plugins import DEFAULT_PLUGINS, plugin_label
+    from bench.registry import HOOKS
 
-    _, dists, pm = _registry()
+    registry, dists, pm = _registry()
     versions = {d["plugin"]: f"{d['dist']} {d['version']}" for d in dists if "dist" in d}
+    given: dict[str, dict[str, list[str]]] = {}
+    for (kind, sid), source in registry.sources.items():
+        given.setdefault(source, {}).setdefault(kind, []).append(sid)
     table = Table(title=f"Plugins (this seabench provides plugin API {PLUGIN_API})", title_justify="left")
-    for col in ("plugin", "distribution", "plugin API", "hooks"):
-        table.add_column(col)
+    table.add_column("plugin")
+    table.add_column("source", no_wrap=True)
+    table.add_column("plugin API")
+    table.add_column("gives (ids by kind)")
     for name, plugin in pm.list_name_plugin():
-        hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or [])
+        if plugin is None:  # blocked (no:NAME)
+            continue
         built_in = name in DEFAULT_PLUGINS
         api = declared_api(plugin) or (PLUGIN_API if built_in else "undeclared")
-        source = versions.get(name) or ("built-in" if built_in else "file " + str(getattr(plugin, "__file__", "")))
-        table.add_row(*safe_cells([name, source, api, ", ".join(hooks)]))
+        if name in versions:
+            source = f"entry point of {versions[name]}"
+        else:
+            source = "built-in" if built_in else "file " + str(getattr(plugin, "__file__", ""))
+        ids = given.get(plugin_label(pm, plugin), {})
+        parts = []
+        for hook in sorted(h.name for h in pm.get_hookcallers(plugin) or []):
+            kind = HOOKS.get(hook)
+            if kind is None:
+                parts.append(hook)
+            else:
+                parts.append(f"{kind}: {', '.join(sorted(ids.get(kind, []))) or '-'}")
+        table.add_row(*safe_cells([name, source, api, "; ".join(parts)]))
     out.print(table)
+    blocked = [name for name, plugin in pm.list_name_plugin() if plugin is None]
+    if blocked:
+        print_line(out, f"Blocked: {', '.join(blocked)}")
 
 
 # -- world --------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import math
 import os
 import sys
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -16,7 +16,7 @@ from typing import Any
 import pluggy
 
 from bench import PLUGIN_API, hookspecs
-from bench.errors import PluginAPIWarning, PluginError
+from bench.errors import PluginAPIWarning, PluginError, suggest
 from bench.plugin_api import check_declared_api, declared_api
 from bench.registry import HOOKS, Registry
 
@@ -24,8 +24,10 @@ from bench.registry import HOOKS, Registry
 warnings.filterwarnings("default", category=PluginAPIWarning)
 
 ENTRY_POINT_GROUP = "seabench"
-PLUGINS_ENV = "BENCH_PLUGINS"  # os.pathsep-separated list of plugin .py files
-DISABLE_AUTOLOAD_ENV = "BENCH_DISABLE_PLUGIN_AUTOLOAD"
+PLUGINS_ENV = "BENCH_PLUGINS"  # os.pathsep-separated plugin .py files (or entry-point names)
+DISABLE_AUTOLOAD_ENV = "BENCH_DISABLE_PLUGIN_AUTOLOAD"  # any value: no entry points unless named
+TRACE_ENV = "BENCH_TRACE_PLUGINS"  # any value: every hook call, one line each on stderr
+BLOCK_PREFIX = "no:"  # `--plugin no:NAME`: NAME is not loaded (pytest's `-p no:NAME`)
 
 DEFAULT_PLUGINS: tuple[str, ...] = (
     "bench.metrics",
@@ -43,15 +45,37 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "currents",
     "smoothers.builtin",
 )
+# The built-ins the core relies on, which `no:NAME` cannot block: an experiment's defaults and
+# every row need them (docs/plugin_hooks.md, "Switches").
+ESSENTIAL_PLUGINS: dict[str, str] = {
+    "bench.metrics": "the length metric every row has",
+    "bench.cost": "the default cost, length",
+    "planners.lattice_optimum": "the reference planner of the gap to the optimum",
+    "worlds.paper": "the default world, paper",
+    "currents": "still water, the default currents none",
+    "smoothers.builtin": "the default smoother, none",
+}
 
 
 def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe: bool = False) -> pluggy.PluginManager:
     """Build a fresh manager: built-ins, then entry points, then plugin files (flag and env).
-    With `probe` (the CLI), third-party code is first imported and registered in a forked child."""
-    plugin_files = list(plugin_files)
+
+    Each of `plugin_files` (--plugin) is a plugin file, `no:NAME` (block the plugin NAME: a
+    built-in module, an entry point's name or a plugin file's module, as `bench plugins` names
+    them) or the name of an installed entry point (loaded even when
+    $BENCH_DISABLE_PLUGIN_AUTOLOAD is set: the allow-list); $BENCH_PLUGINS adds files and names. With `probe` (the CLI), third-party
+    code is first imported and registered in a forked child."""
+    env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    installed = _installed_entry_points()
+    files, blocked, named = _sort_plugin_args([*env_files, *plugin_files], installed)
     pm = pluggy.PluginManager("seabench")
     pm.add_hookspecs(hookspecs)
+    if os.environ.get(TRACE_ENV):
+        trace_hook_calls(pm)
+    _block(pm, blocked, installed, files)
     for name in DEFAULT_PLUGINS:
+        if pm.is_blocked(name):
+            continue
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -59,11 +83,13 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
                 continue
             raise
         pm.register(module, name)
-    env_files = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    entry_points = [ep for ep in installed if not pm.is_blocked(ep.name)
+                    and (ep.name in named or not os.environ.get(DISABLE_AUTOLOAD_ENV))]
+    files = [f for f in files if not pm.is_blocked(_module_name(Path(f)))]
     if probe:
-        probe_third_party(pm, [*env_files, *plugin_files])
-    _load_entry_points(pm)
-    for path in [*env_files, *plugin_files]:
+        probe_third_party(pm, files, entry_points)
+    _load_entry_points(pm, entry_points)
+    for path in files:
         module = load_plugin_file(path)
         if pm.is_registered(module) or pm.has_plugin(module.__name__):
             continue
@@ -75,6 +101,95 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
             raise PluginError(f"plugin {label!r}: {_validation_line(exc)}") from None
     _check_hooks(pm)
     return pm
+
+
+def _installed_entry_points() -> list:
+    """Every installed plugin of the `seabench` entry-point group, loaded or not."""
+    from importlib.metadata import entry_points
+
+    return list(entry_points(group=ENTRY_POINT_GROUP))
+
+
+def _sort_plugin_args(args: list, installed: list) -> tuple[list[str], list[str], set[str]]:
+    """(plugin files, names to block, entry-point names to load) from --plugin and $BENCH_PLUGINS:
+    `no:NAME` blocks, the name of an installed entry point (not an existing file) loads it."""
+    names = {ep.name for ep in installed}
+    files: list[str] = []
+    blocked: list[str] = []
+    named: set[str] = set()
+    for arg in map(str, args):
+        if arg.startswith(BLOCK_PREFIX):
+            blocked.append(arg.removeprefix(BLOCK_PREFIX).strip())
+        elif arg in names and not Path(arg).exists():
+            named.add(arg)
+        elif not Path(arg).suffix and not Path(arg).exists():
+            installed_names = ", ".join(sorted(names)) or "none"
+            raise PluginError(f"plugin {arg!r}: no such plugin file, and no installed plugin has that "
+                              f"entry-point name (installed: {installed_names})")
+        else:
+            files.append(arg)
+    return files, blocked, named
+
+
+def plugin_files_of(args: Iterable[str | os.PathLike]) -> list[str]:
+    """The plugin files among --plugin / $BENCH_PLUGINS arguments (not no:NAME, not entry-point
+    names): what the manifest fingerprints and remote workers load."""
+    return _sort_plugin_args(list(args), _installed_entry_points())[0]
+
+
+def _block(pm: pluggy.PluginManager, blocked: list[str], installed: list, files: list[str]) -> None:
+    """`pm.set_blocked` for each name, refusing in one line a name no plugin has and the
+    essential built-ins."""
+    known = [*DEFAULT_PLUGINS, *(ep.name for ep in installed), *(_module_name(Path(f)) for f in files)]
+    for name in blocked:
+        if name in ESSENTIAL_PLUGINS:
+            raise PluginError(f"{BLOCK_PREFIX}{name}: the built-in plugin {name!r} cannot be blocked; "
+                              f"seabench needs it for {ESSENTIAL_PLUGINS[name]}")
+        if name not in known:
+            hint = suggest(name, known)
+            more = f"did you mean {hint!r}?" if hint else "the plugins: " + ", ".join(known)
+            raise PluginError(f"{BLOCK_PREFIX}{name}: no plugin is named {name!r} (as `bench plugins` "
+                              f"names them); {more}")
+        pm.set_blocked(name)
+
+
+def trace_hook_calls(pm: pluggy.PluginManager, write: Callable[[str], Any] | None = None) -> Callable[[], None]:
+    """pluggy's hook-call monitoring: one line per hook call before it and one after, naming the
+    hook, the plugins called and what they returned (ids) or raised, on stderr unless `write`
+    is given. Returns the function that stops it."""
+
+    def emit(text: str) -> None:
+        if write is not None:
+            write(text)
+        else:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+    def called(impls: Any) -> str:
+        return ", ".join(plugin_label(pm, impl.plugin) for impl in impls) or "no plugin"
+
+    def before(hook_name: str, impls: Any, kwargs: Any) -> None:
+        emit(f"trace: {hook_name}() calls {called(impls)}")
+
+    def after(outcome: Any, hook_name: str, impls: Any, kwargs: Any) -> None:
+        exc = outcome.exception
+        if exc is not None:
+            said = f"raised {type(exc).__name__}: {_oneline(exc)}"
+        else:
+            results = outcome.get_result()
+            said = "returned " + "; ".join(map(_declared, results)) if results else "returned nothing"
+        emit(f"trace: {hook_name}() of {called(impls)} {said}")
+
+    return pm.add_hookcall_monitoring(before, after)
+
+
+def _declared(value: Any) -> str:
+    """What a hook returned, for a trace line: "3 PlannerSpec (a, b, c)"."""
+    if isinstance(value, (list, tuple)):
+        ids = [str(getattr(v, "id", "?")) for v in value]
+        kinds = sorted({type(v).__name__ for v in value})
+        return f"{len(value)} {'/'.join(kinds) or 'declarations'} ({', '.join(ids)})"
+    return " ".join(repr(value).split())[:80]
 
 
 def _oneline(exc: BaseException) -> str:
@@ -98,11 +213,11 @@ def _entry_point_label(ep: Any) -> str:
     return _dist_label(dist) if dist is not None else f"entry point {ep.name}"
 
 
-def _load_entry_points(pm: pluggy.PluginManager) -> None:
-    """Register the `seabench` entry points of installed packages: each is imported and its
+def _load_entry_points(pm: pluggy.PluginManager, entry_points: list) -> None:
+    """Register the given `seabench` entry points of installed packages: each is imported and its
     declared API checked first, so a failure is one line naming that package."""
     labels: dict[int, str] = {}
-    for ep in _third_party_entry_points():
+    for ep in entry_points:
         if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
             continue
         label = _entry_point_label(ep)
@@ -115,10 +230,9 @@ def _load_entry_points(pm: pluggy.PluginManager) -> None:
                               f"{type(exc).__name__}: {_oneline(exc)}") from None
         check_declared_api(plugin, label)
         labels[id(plugin)] = label
-    if not labels:
-        return
     try:  # pluggy's own loop (the modules are imported now): it records the distributions
-        pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+        for ep in entry_points:
+            pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP, ep.name)
     except KeyboardInterrupt:
         raise
     except pluggy.PluginValidationError as exc:
@@ -164,15 +278,7 @@ def _probe_limit() -> float:
     return limit
 
 
-def _third_party_entry_points() -> list:
-    if os.environ.get(DISABLE_AUTOLOAD_ENV):
-        return []
-    from importlib.metadata import entry_points
-
-    return list(entry_points(group=ENTRY_POINT_GROUP))
-
-
-def probe_third_party(pm: pluggy.PluginManager, plugin_files: list) -> None:
+def probe_third_party(pm: pluggy.PluginManager, plugin_files: list, entry_points: list) -> None:
     """Import and register each third-party plugin in a forked child before this process does.
 
     Python-level failures are left to the in-process import, which names them in one line; the
@@ -182,7 +288,7 @@ def probe_third_party(pm: pluggy.PluginManager, plugin_files: list) -> None:
     import time
 
     sources: list[tuple[str, object]] = [(f"entry point {ep.name!r} ({ep.value})", ep)
-                                         for ep in _third_party_entry_points()]
+                                         for ep in entry_points]
     sources += [(f"plugin file {Path(f)}", f) for f in plugin_files
                 if Path(f).is_file() and _module_name(Path(f)) not in sys.modules]
     limit = _probe_limit()
@@ -268,19 +374,22 @@ def plugin_label(pm: pluggy.PluginManager, plugin: object) -> str:
 
 def build_registry(pm: pluggy.PluginManager) -> Registry:
     """Collect every plugin's declarations, each checked (`Registry.add`); a malformed
-    declaration or a duplicate id is one `RegistrationError` line naming the plugin."""
+    declaration or a duplicate id is one `RegistrationError` line naming the plugin. Each
+    plugin's hook is called on its own, through pluggy (so $BENCH_TRACE_PLUGINS sees it)."""
     registry = Registry()
-    labels = {id(plugin): plugin_label(pm, plugin) for _, plugin in pm.list_name_plugin()}
+    labels = {id(plugin): plugin_label(pm, plugin) for _, plugin in pm.list_name_plugin() if plugin is not None}
     for hook_name in HOOKS:
-        caller = getattr(pm.hook, hook_name)
-        for impl in reversed(caller.get_hookimpls()):  # registration order
+        impls = list(reversed(getattr(pm.hook, hook_name).get_hookimpls()))
+        for impl in impls:  # (get_hookimpls is registration order; reversed: call order)
             source = labels[id(impl.plugin)]
+            others = [other.plugin for other in impls if other.plugin is not impl.plugin]
             try:
-                specs = impl.function()
+                returned = pm.subset_hook_caller(hook_name, others)()
             except KeyboardInterrupt:
                 raise
             except BaseException as exc:
                 raise PluginError(f"plugin {source!r} failed in {hook_name}: {type(exc).__name__}: {_oneline(exc)}") from None
+            specs = returned[0] if returned else None  # pluggy drops a None result
             registry.add_declarations(hook_name, specs, source)
     return registry
 
@@ -300,6 +409,6 @@ def plugin_distributions(pm: pluggy.PluginManager) -> list[dict[str, str]]:
     files = [
         {"plugin": name, "file": str(Path(getattr(plugin, "__file__", "") or name).resolve()),
          "api": declared_api(plugin)}
-        for name, plugin in pm.list_name_plugin() if name.startswith(_FILE_PREFIX)
+        for name, plugin in pm.list_name_plugin() if plugin is not None and name.startswith(_FILE_PREFIX)
     ]
     return packages + files

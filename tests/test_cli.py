@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -115,6 +116,12 @@ def test_list_shows_builtins_with_sources_and_params(tmp_path):
     for name in ("aco", "aco_pso", "rrtstar", "lattice_optimum", "paper", "grid", "length", "clearance"):
         assert name in proc.stdout
     assert "planners.ompl_planners" in proc.stdout and "n_ants=10" in proc.stdout
+    for title in ("Planners", "Worlds", "Metrics", "Currents", "Costs", "Smoothers"):  # every kind
+        assert f"\n{title}" in proc.stdout or proc.stdout.startswith(title), title
+    for row in (r"│ uniform +│ currents +│ the same current everywhere +│ u=0.5, v=0.0, w=0.0",
+                r"│ energy +│ bench.cost +│ .+│ speed='nominal', substep_m=None",
+                r"│ shortcut +│ smoothers.builtin +│ .+│ iterations=100"):
+        assert re.search(row, proc.stdout), row
 
 
 def test_world_show_and_export(tmp_path):

@@ -476,9 +476,12 @@ def test_bench_plugins_shows_the_declared_api(tmp_path):
                       "plugins", cwd=tmp_path)
     assert shown.returncode == 0, shown.stderr
     assert "provides plugin API 2.4" in shown.stdout
-    assert re.search(r"bench_plugin_from_the_docs +│ file \S+from_the_docs.py +│ 2.4 ", shown.stdout)
-    assert re.search(r"bench_plugin_api_2_0 +│ file \S+api_2_0.py +│ undeclared ", shown.stdout)
-    assert re.search(r"planners.aco +│ built-in +│ 2.4 ", shown.stdout)
+    assert re.search(r"bench_plugin_from_the_docs +│ file \S+from_the_docs.py +│ 2.4 +│ cost: docs_climb; "
+                     r"currents: docs_steady; metric: docs_profile; planner: docs_over; smoother: docs_collinear; "
+                     r"world: docs_ridge ", shown.stdout)  # the ids each plugin gives, by kind
+    assert re.search(r"bench_plugin_api_2_0 +│ file \S+api_2_0.py +│ undeclared +│ metric: legacy20_climb; "
+                     r"planner: legacy20_descent ", shown.stdout)
+    assert re.search(r"planners.aco +│ built-in +│ 2.4 +│ planner: aco, aco_pso ", shown.stdout)
 
 
 # -- installed packages: the example at each earlier form, and entry points that fail ------------------
@@ -495,7 +498,7 @@ def test_the_example_package_of_each_earlier_form_installs_and_runs(tmp_path, pa
     assert listed.returncode == 0 and not stderr_lines(listed), listed.stderr
     assert re.search(r"│ greedy +│ seabench-greedy 0.1.0 ", listed.stdout)
     shown = bench_cli("plugins", cwd=tmp_path, env=env)
-    assert re.search(r"greedy +│ seabench-greedy 0.1.0 +│ undeclared ", shown.stdout), shown.stdout
+    assert re.search(r"greedy +│ entry point of seabench-greedy 0.1.0 +│ undeclared +│ planner: greedy ", shown.stdout), shown.stdout
     rows, _ = run_rows(bench_cli("run", "--planners", "greedy", "--trials", "2", "--time-limit", "1", "--quiet",
                                  cwd=tmp_path, env=env), tmp_path)
     assert len(rows) == 2 and set(rows["status"]) <= statuses, rows[["status", "error"]].to_dict("records")
