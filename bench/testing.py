@@ -21,7 +21,7 @@ import math
 import pickle
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -438,7 +438,7 @@ def _points(world: World, n: int = 240, seed: int = 0) -> np.ndarray:
 
 
 # -- currents --------------------------------------------------------------------------------------
-def _fail_currents(factory: Any, check: str, why: str) -> None:
+def _fail_currents(factory: Any, check: str, why: str) -> NoReturn:
     raise CurrentsCheckError(f"{type(factory).__name__}: {check}: {why}")
 
 
@@ -569,7 +569,7 @@ class _Drift(CurrentField):
         return out
 
 
-def _fail_cost(cost: Any, check: str, why: str) -> None:
+def _fail_cost(cost: Any, check: str, why: str) -> NoReturn:
     raise CostCheckError(f"{type(cost).__name__}: {check}: {why}")
 
 
@@ -663,7 +663,7 @@ def check_cost(cost: CostModel, world: World | None = None, *,
 
 
 # -- smoothers -------------------------------------------------------------------------------------
-def _fail_smoother(smoother: Any, check: str, why: str) -> None:
+def _fail_smoother(smoother: Any, check: str, why: str) -> NoReturn:
     raise SmootherCheckError(f"{type(smoother).__name__}: {check}: {why}")
 
 
