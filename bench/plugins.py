@@ -17,6 +17,7 @@ import pluggy
 
 from bench import PLUGIN_API, hookspecs
 from bench.errors import PluginAPIWarning, PluginError, suggest
+from bench.input_files import readable_file
 from bench.plugin_api import check_declared_api, declared_api
 from bench.registry import HOOKS, Registry
 
@@ -120,15 +121,22 @@ def _sort_plugin_args(args: list, installed: list) -> tuple[list[str], list[str]
     for arg in map(str, args):
         if arg.startswith(BLOCK_PREFIX):
             blocked.append(arg.removeprefix(BLOCK_PREFIX).strip())
-        elif arg in names and not Path(arg).exists():
+        elif arg in names and not _exists(arg):
             named.add(arg)
-        elif not Path(arg).suffix and not Path(arg).exists():
+        elif not Path(arg).suffix and not _exists(arg):
             installed_names = ", ".join(sorted(names)) or "none"
             raise PluginError(f"plugin {arg!r}: no such plugin file, and no installed plugin has that "
                               f"entry-point name (installed: {installed_names})")
         else:
-            files.append(arg)
+            files.append(str(readable_file(arg, "plugin file", PluginError)))
     return files, blocked, named
+
+
+def _exists(arg: str) -> bool:
+    try:
+        return Path(arg).exists()
+    except (OSError, ValueError):  # too long, a NUL: readable_file says which in one line
+        return False
 
 
 def plugin_files_of(args: Iterable[str | os.PathLike]) -> list[str]:
@@ -337,9 +345,7 @@ def _module_name(file: Path) -> str:
 
 
 def load_plugin_file(path: str | os.PathLike) -> ModuleType:
-    file = Path(path)
-    if not file.is_file():
-        raise PluginError(f"plugin file not found: {file}")
+    file = readable_file(path, "plugin file", PluginError)
     name = _module_name(file)
     if name in sys.modules:
         return sys.modules[name]

@@ -35,6 +35,7 @@ from bench.geo import (
     unwrap_longitudes,
 )
 from bench.hookspecs import hookimpl
+from bench.input_files import readable_file
 from bench.params import Choice, Constraint, Interval, Text
 from bench.registry import WorldSpec
 from bench.terrain import Heightfield
@@ -391,9 +392,7 @@ class GridWorld(WorldFactory):
     def read(self) -> RawGrid:
         if self.path is None:
             raise WorldError("world 'grid' needs path=<bathymetry file (.nc, .asc or .npy)>")
-        path = Path(self.path).expanduser()
-        if not path.is_file():
-            raise WorldError(f"bathymetry grid not found: {path}")
+        path = readable_file(self.path, "bathymetry grid", WorldError)
         try:
             raw = read_grid(path, self.cell_size, self.variable)
         except WorldError:
