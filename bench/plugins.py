@@ -86,7 +86,8 @@ def get_plugin_manager(plugin_files: Iterable[str | os.PathLike] = (), *, probe:
         pm.register(module, name)
     entry_points = [ep for ep in installed if not pm.is_blocked(ep.name)
                     and (ep.name in named or not os.environ.get(DISABLE_AUTOLOAD_ENV))]
-    files = [f for f in files if not pm.is_blocked(_module_name(Path(f)))]
+    files = [str(readable_file(f, "plugin file", PluginError)) for f in files
+             if not pm.is_blocked(_module_name(Path(f)))]
     if probe:
         probe_third_party(pm, files, entry_points)
     _load_entry_points(pm, entry_points)
@@ -128,7 +129,7 @@ def _sort_plugin_args(args: list, installed: list) -> tuple[list[str], list[str]
             raise PluginError(f"plugin {arg!r}: no such plugin file, and no installed plugin has that "
                               f"entry-point name (installed: {installed_names})")
         else:
-            files.append(str(readable_file(arg, "plugin file", PluginError)))
+            files.append(arg)
     return files, blocked, named
 
 
