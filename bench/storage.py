@@ -27,6 +27,7 @@ import platform
 import re
 import stat
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -900,8 +901,10 @@ def _infer_dtype(values: set[type]) -> str:
 
 
 # -- tables ---------------------------------------------------------------------------------------------
-@dataclass
+@dataclass(slots=True)
 class _Entry:
+    """Where a run key's last record is: held for every trial while the tables are written."""
+
     sort_key: tuple[str, str, int, str]
     offset: int
     length: int
@@ -917,7 +920,9 @@ def _index(run_dir: Path, schema: RowSchema, declared: bool,
         row = record["row"]
         key = row["run_key"]
         entries.pop(key, None)  # re-insert: dict order stays the order of last records
-        entries[key] = _Entry((row["world"], row["planner"], row["trial"], key), offset, length)
+        # world and planner names repeat on every row: one string each, not one per row
+        entries[key] = _Entry((sys.intern(row["world"]), sys.intern(row["planner"]), row["trial"], key),
+                              offset, length)
         if not declared:
             for name, value in row.items():
                 present.setdefault(name, None)
