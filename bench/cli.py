@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import inspect
 import math
 import os
 import sys
@@ -29,6 +30,7 @@ from bench.cli_tune import tune_command
 from bench.console import print_line, print_whole, safe_cells, safe_text
 from bench.errors import BenchError, UsageError, in_context
 from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
+from bench.settings import EXECUTION, run_options
 
 app = typer.Typer(
     add_completion=False,
@@ -69,84 +71,36 @@ def _main(
 
 
 # -- run ----------------------------------------------------------------------------------------
-@app.command()
 def run(
     experiment: Annotated[Path | None, typer.Argument(help="Experiment TOML file (optional).")] = None,
-    planners: Annotated[str | None, typer.Option("--planners", "-p", help="Comma-separated planner ids, e.g. aco,aco_pso,rrtstar.")] = None,
-    world: Annotated[str | None, typer.Option("--world", "-w", help="World id (default: paper).")] = None,
-    world_param: Annotated[list[str] | None, typer.Option("--world-param", help="World parameter KEY=VALUE (repeatable).")] = None,
-    suite: Annotated[str | None, typer.Option("--suite", help="Run every problem of a suite (a file or a built-in name, e.g. auv-small).")] = None,
-    planner_param: Annotated[list[str] | None, typer.Option("--planner-param", help="Planner parameter PLANNER.KEY=VALUE (repeatable).")] = None,
-    vehicle: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle setting KEY=VALUE (repeatable), e.g. safety_radius=50.")] = None,
-    trials: Annotated[int | None, typer.Option("--trials", "-n", help="Trials per planner and world (default 6).")] = None,
-    seed: Annotated[int | None, typer.Option("--seed", help="Root seed; trial seeds derive from it (default 0).")] = None,
-    time_limit: Annotated[float | None, typer.Option("--time-limit", "-t", help="Seconds per trial (default 5).")] = None,
-    clock: Annotated[str | None, typer.Option("--clock", help="Clock of the time limit: wall (default) or cpu (CPU seconds of the trial: load-independent).")] = None,
-    max_iterations: Annotated[int | None, typer.Option("--max-iterations", help="Iteration budget per trial (reproducible).")] = None,
-    max_checks: Annotated[int | None, typer.Option("--max-checks", help="Collision-query budget per trial (points + segments).")] = None,
-    cost: Annotated[str | None, typer.Option("--cost", help="What planners optimise: length (default), time or energy.")] = None,
-    cost_param: Annotated[list[str] | None, typer.Option("--cost-param", help="Cost parameter KEY=VALUE (repeatable), e.g. speed=optimal.")] = None,
-    currents: Annotated[str | None, typer.Option("--currents", help="Current field, e.g. uniform, eddy, file (default: the world's own, else none; none forces still water).")] = None,
-    current_param: Annotated[list[str] | None, typer.Option("--current-param", help="Current parameter KEY=VALUE (repeatable), e.g. u=0.5.")] = None,
-    score_currents: Annotated[str | None, typer.Option("--score-currents", help="Also score every path on this current field (e.g. the next forecast).")] = None,
-    score_current_param: Annotated[list[str] | None, typer.Option("--score-current-param", help="Parameter KEY=VALUE of --score-currents (repeatable).")] = None,
-    limits: Annotated[str | None, typer.Option("--limits", help="report (default: success ignores the flight limits) or enforce (success needs a flyable path).")] = None,
-    smoothers: Annotated[str | None, typer.Option("--smoothers", help="Comma-separated smoothers crossed with every planner, e.g. none,turns (default: none).")] = None,
-    smoother_param: Annotated[list[str] | None, typer.Option("--smoother-param", help="Smoother parameter SMOOTHER.KEY=VALUE (repeatable).")] = None,
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Parallel worker processes (default: one per core).")] = None,
-    name: Annotated[str | None, typer.Option("--name", help="Name of the results folder.")] = None,
     results_dir: Annotated[Path, typer.Option("--results-dir", help="Where run folders go.")] = Path("results"),
     resume: Annotated[Path | None, typer.Option("--resume", help="Re-run only the missing trials of this results folder.")] = None,
     allow_code_change: Annotated[bool, typer.Option("--allow-code-change", help="With --resume: go on although a plugin's code changed (each row keeps its code_hash).")] = False,
     report: Annotated[bool, typer.Option("--report", help="Write the comparison report when done.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or progress lines.")] = False,
-    executor: Annotated[str | None, typer.Option("--executor", help="local (forked workers, default) or dask.")] = None,
-    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (default: a LocalCluster).")] = None,
-    memory_limit: Annotated[float | None, typer.Option("--memory-limit", help="Address-space limit per worker in MB (default: off).")] = None,
+    **options: Any,
 ) -> None:
     """Run planners on worlds for N seeded trials; print the Table 2-style summary."""
+    # `options`: the values of the experiment settings' options (`run_signature`), by keyword
     from bench.harness import CampaignInterrupted, run_campaign
 
-    execution = {"jobs": jobs, "executor": executor, "scheduler": scheduler, "memory_limit_mb": memory_limit}
+    declared = run_options(Experiment)
+    given = {o.keyword: _given(options.get(o.keyword)) for _, o in declared}
     if resume is not None:
-        changed = {
-            "EXPERIMENT": experiment, "--planners": planners, "--world": world,
-            "--world-param": world_param, "--suite": suite, "--planner-param": planner_param, "--vehicle": vehicle,
-            "--trials": trials, "--seed": seed, "--time-limit": time_limit, "--clock": clock,
-            "--max-iterations": max_iterations, "--max-checks": max_checks, "--cost": cost,
-            "--cost-param": cost_param, "--currents": currents, "--current-param": current_param,
-            "--score-currents": score_currents, "--score-current-param": score_current_param,
-            "--limits": limits, "--smoothers": smoothers, "--smoother-param": smoother_param,
-            "--name": name,
-        }
-        given = [flag for flag, value in changed.items() if value]
-        if given:
+        refused = ["EXPERIMENT"] if experiment is not None else []
+        refused += [o.names[0] for s, o in declared if s.role != EXECUTION and given[o.keyword] is not None]
+        if refused:
             raise UsageError(
-                f"--resume takes the experiment from {resume}/config.json: drop {given[0]} "
+                f"--resume takes the experiment from {resume}/config.json: drop {refused[0]} "
                 "(start a new run to change the experiment)"
             )
-        exp = _saved_experiment(resume, execution)
+        exp = _saved_experiment(resume, {o.keyword: given[o.keyword] for s, o in declared if s.role == EXECUTION})
     else:
+        for _, o in declared:
+            if o.assignments:
+                given[o.keyword] = parse_assignments(given[o.keyword] or [], o.names[0])
         exp = load_experiment(experiment) if experiment is not None else Experiment()
-        exp = with_overrides(
-            exp,
-            planners=planners,
-            world=world,
-            world_params=parse_assignments(world_param or [], "--world-param"),
-            planner_params=parse_assignments(planner_param or [], "--planner-param"),
-            vehicle=parse_assignments(vehicle or [], "--vehicle"),
-            cost=cost,
-            cost_params=parse_assignments(cost_param or [], "--cost-param"),
-            currents=currents,
-            current_params=parse_assignments(current_param or [], "--current-param"),
-            score_currents=score_currents,
-            score_current_params=parse_assignments(score_current_param or [], "--score-current-param"),
-            smoothers=smoothers,
-            smoother_params=parse_assignments(smoother_param or [], "--smoother-param"),
-            suite=suite, limits=limits,
-            trials=trials, seed=seed, time_limit=time_limit, clock=clock,
-            max_iterations=max_iterations, max_checks=max_checks, name=name, **execution,
-        )
+        exp = with_overrides(exp, **given)
     view = ProgressView(quiet)
     view.phase("loading plugins")
     try:
@@ -177,6 +131,30 @@ def run(
     print_line(out, f"Results: {outcome.run_dir}")
 
 
+def _given(value: Any) -> Any:
+    """An option's value, None when it was not given (a repeatable option given no time: [])."""
+    return None if isinstance(value, (list, tuple)) and not value else value
+
+
+_RUN_OWN = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in inspect.signature(run).parameters.values()
+            if p.kind is not inspect.Parameter.VAR_KEYWORD]  # the file and the options of the run itself
+
+
+def run_signature() -> inspect.Signature:
+    """`run`'s parameters for Typer: the experiment file, an option for each option of the
+    experiment's settings (`bench.settings`, in declaration order), then the run's own options."""
+    settings = []
+    for _, o in run_options(Experiment):
+        kind: Any = list[str] if o.assignments else o.kind
+        settings.append(inspect.Parameter(o.keyword, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                          annotation=Annotated[kind | None, typer.Option(*o.names, help=o.help)]))
+    return inspect.Signature([_RUN_OWN[0], *settings, *_RUN_OWN[1:]])
+
+
+run.__signature__ = run_signature()  # type: ignore[attr-defined]
+app.command()(run)
+
+
 def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
     """The experiment of a results folder, with new execution settings (which do not change
     results); the harness then checks that its resolved configuration is unchanged."""
@@ -197,10 +175,9 @@ def _saved_experiment(resume: Path, execution: dict[str, Any]) -> Experiment:
     for record in ("resolved", "inputs", "code"):  # the harness's records: what it resolved to,
         data.pop(record, None)  # the files it read, the code it ran
     exp = experiment_from_dict(data)
-    overrides = {k: v for k, v in execution.items() if v is not None}
-    if execution.get("executor") is not None and execution["executor"] != exp.executor and execution.get("scheduler") is None:
-        overrides["scheduler"] = None  # a saved scheduler address belongs to the saved executor
-    return replace(exp, **overrides)
+    if execution.get("executor") not in (None, exp.executor) and execution.get("scheduler") is None:
+        exp = replace(exp, scheduler=None)  # a saved scheduler address belongs to the saved executor
+    return with_overrides(exp, **execution)
 
 
 def _plugin_files() -> tuple[str, ...]:

@@ -21,7 +21,7 @@ import signal
 import threading
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -40,6 +40,7 @@ from bench.problem import Budget
 from bench.reference import REFERENCES_FILE
 from bench.registry import MetricSpec, Registry
 from bench.schema import RowSchema, SchemaError
+from bench.settings import compared_settings, execution_keys
 from bench.trial import NO_SMOOTHER, Component, Trial, canonical_json
 from bench.vehicle import Vehicle
 from bench.worker import RECORDING_CRASHED, TrialContext, TrialRecord, WorkItem
@@ -105,8 +106,8 @@ class Campaign:
 
     @property
     def budget(self) -> Budget:
-        exp = self.experiment
-        return Budget(exp.time_limit, exp.max_iterations, exp.max_checks, exp.clock)
+        """Each field of the trials' Budget is the experiment setting of that name."""
+        return Budget(**{f.name: getattr(self.experiment, f.name) for f in fields(Budget)})
 
     def trials(self) -> Iterator[Trial]:
         """Every trial of the campaign, in a fixed order, made lazily (bounded memory); the
@@ -905,7 +906,7 @@ class CampaignStopped(UsageError):
         self.run_dir = run_dir
 
 
-EXECUTION_KEYS = ("jobs", "executor", "scheduler", "memory_limit_mb")  # do not change results
+EXECUTION_KEYS = execution_keys(Experiment)  # the settings that do not change results
 
 
 def check_execution(exp: Experiment) -> None:
@@ -980,6 +981,10 @@ def check_resumable(campaign: Campaign, run_dir: Path, allow_code_change: bool =
         raise ConfigError(f"cannot resume {run_dir}: its config.json predates resolved configurations")
     now = json.loads(canonical_json(campaign.resolved()))
     diff = _difference(saved, now)
+    settings = json.loads(canonical_json(campaign.experiment.to_dict()))
+    for s in compared_settings(type(campaign.experiment)):  # grace, validation_resolution, ...
+        if diff is None and s.name in config:  # a folder of an older version may lack a setting
+            diff = _difference(config[s.name], settings[s.name], s.name)
     if diff:
         raise ConfigError(f"cannot resume {run_dir}: the experiment changed ({diff}); start a new run")
 
