@@ -143,6 +143,9 @@ def test_a_new_setting_is_read_from_files_and_checked(wobbly, tmp_path):
     with pytest.raises(ConfigError, match=r"^wobble must be 0 to 2, got 2\.5; helpers must be 0 to 8 threads, got 9$"):
         replace(exp, wobble=2.5, helpers=9).validate()
     assert with_overrides(exp, wobble=0.25).wobble == 0.25
+    (tmp_path / "good.toml").write_text('planners = ["t_over"]\nwobble = 0.5\nhelpers = 2\n')
+    read = experiment.load_experiment(tmp_path / "good.toml")
+    assert isinstance(read, wobbly) and (read.wobble, read.helpers, read.name) == (0.5, 2, "good")
     (tmp_path / "exp.toml").write_text('planners = ["t_over"]\nwobble = 7.0\n')
     line = one_error_line(bench("run", str(tmp_path / "exp.toml"), "--results-dir", str(tmp_path), "--quiet"))
     assert line == "error: wobble must be 0 to 2, got 7.0"
