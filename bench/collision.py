@@ -52,6 +52,12 @@ if TYPE_CHECKING:
 Point = np.ndarray | tuple[float, float, float]  # a tuple skips making an array per query
 _CHUNK = 200_000  # segments per compiled batch: bounds the memory of the effort bookkeeping
 
+# x, y, z, cell_max, pyramid, meta, fpar, stack, boxes: what the kernels take after the query
+KernelArgs = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    np.ndarray,
+]
+
 
 def _xyz_list(p: object) -> list[float]:
     return np.asarray(p, dtype=float).reshape(3).tolist()
@@ -145,7 +151,7 @@ class CollisionChecker:
 
     # -- for compiled callers (lattice, grid search) ---------------------------------------------
     @property
-    def kernel_args(self) -> tuple:
+    def kernel_args(self) -> KernelArgs:
         """What `bench._collision_kernels.classify` takes after the query, in order, for compiled
         loops that classify many queries themselves (and then `decide` the few left open)."""
         return self._k

@@ -45,8 +45,12 @@ _GOLDEN_ITERATIONS = 48  # brackets shrink to 0.618^48 ~ 1e-10 of the speed rang
 
 
 class PathCost(Protocol):
-    name: str
-    cache_key: str  # what its edge costs depend on (`CostModel.cache_key`)
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def cache_key(self) -> str:
+        """What its edge costs depend on (`CostModel.cache_key`)."""
 
     def edge_costs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Cost of each straight segment a[i] -> b[i] (arrays of shape (..., 3))."""

@@ -31,19 +31,11 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numba import njit  # a dependency (the collision kernels need it too)
 
 from bench.errors import CurrentsError
 from bench.identity import object_identity, unique_token
 from bench.params import Parameterized, _describe
-
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - same code, interpreted (slow but correct)
-
-    def njit(*args: Any, **kwargs: Any) -> Any:
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
 
 if TYPE_CHECKING:
     from bench.vehicle import Vehicle
@@ -525,6 +517,7 @@ class GriddedField(CurrentField):
             action = ("depth_policy 'hold' holds the nearest level's current there (choose "
                       "depth_policy = refuse, or surface_layer with surface_layer_m)")
         else:
+            assert self.still_below_z is not None  # __post_init__: surface_layer comes with it
             action = (f"depth_policy 'surface_layer' holds the deepest level's current down to "
                       f"{surface - float(self.still_below_z):,.0f} m and still water below")
         return (f"{what}: in world {world.name!r} the vehicle may fly {' and '.join(parts)}; "

@@ -171,18 +171,20 @@ def _run_and_send(conn: Connection, phase_fd: int, item: WorkItem, ctx: TrialCon
         conn.send(("unwritable", storage.write_error(log or Path(os.devnull), exc)))
         return False
 
-    current = ["prepare", time.monotonic()]  # the phase and when it began
+    current_name, current_began = "prepare", time.monotonic()  # the phase and when it began
 
     def report(name: str, began: float) -> None:
         os.write(phase_fd, _PHASE_MESSAGE.pack(PHASES.index(name), began))
 
     def phase(name: str) -> None:
-        current[:] = [name, time.monotonic()]
-        report(name, current[1])
+        nonlocal current_name, current_began
+        current_name, current_began = name, time.monotonic()
+        report(name, current_began)
 
     def jit_ended(wall_s: float) -> None:  # the phase resumes, its limit moved by the JIT time
-        current[1] += wall_s
-        report(current[0], current[1])
+        nonlocal current_began
+        current_began += wall_s
+        report(current_name, current_began)
 
     keep_going = True
     jit.CLOCK.on_enter = lambda: report("compile", time.monotonic())

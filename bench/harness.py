@@ -23,7 +23,7 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -48,6 +48,8 @@ from bench.world import ClearProblemWarning, World, build_world
 if TYPE_CHECKING:
     from bench.currents import CurrentField
     from bench.vehicle import Vehicle
+
+T = TypeVar("T")
 
 SYNC_INTERVAL_S = 0.5  # the journal is fsynced at most this often (every record is flushed)
 WORKER_HEADROOM_MB = 256  # a memory limit must leave a worker this much above what it inherits
@@ -133,8 +135,9 @@ class Campaign:
                  for pp in self.planners for s in pp.smoothers},
             )
         worlds, methods = self._by_name
-        pw = worlds.get(row.get("world"))
-        pair = methods.get(row.get("planner"))
+        world, method = row.get("world"), row.get("planner")
+        pw = worlds.get(world) if isinstance(world, str) else None
+        pair = methods.get(method) if isinstance(method, str) else None
         index = row.get("trial")
         if pw is None or pair is None or not isinstance(index, int) or not 1 <= index <= len(self.seeds):
             return False
@@ -256,10 +259,10 @@ class _Timeout(Exception):
     pass
 
 
-def guarded(what: str, fn: Callable[[], Any], seconds: float = BUILD_TIME_LIMIT_S, hint: str = "") -> Any:
-    """Run configuration-time plugin code: a failure (even SystemExit) or a hang becomes one
-    `ConfigError` line naming the plugin (a hang's line ends with `hint`); Ctrl-C still
-    interrupts."""
+def guarded(what: str, fn: Callable[..., T], seconds: float = BUILD_TIME_LIMIT_S, hint: str = "") -> T:
+    """Run configuration-time plugin code, `fn()`: a failure (even SystemExit) or a hang becomes
+    one `ConfigError` line naming the plugin (a hang's line ends with `hint`); Ctrl-C still
+    interrupts. (`Callable[...]`: callers bind loop variables as lambda defaults.)"""
     try:
         with alarm(seconds, _Timeout):
             return fn()
@@ -457,7 +460,7 @@ def prepare_campaign(exp: Experiment, registry: Registry, on_phase: OnPhase | No
     if exp.suite is not None:
         say(f"building the worlds of suite {exp.suite!r}")
         try:
-            suite, worlds = _suite_worlds(exp, registry)
+            suite, worlds = _suite_worlds(exp, exp.suite, registry)
         except UsageError as exc:
             problems.append(str(exc))
     for entry in exp.worlds if exp.suite is None else ():
@@ -539,13 +542,13 @@ class WarmUp:
         self.seconds: dict[str, float] = {}
         self.compiled: dict[str, int] = {}
 
-    def step(self, what: str, where: str, fn: Callable[[], Any]) -> None:
+    def step(self, what: str, where: str, fn: Callable[..., Any]) -> None:
         import time
         import warnings
 
         from bench.jit import JitSpan
 
-        told = []
+        told: list[str] = []
 
         def compiling(kernel: str) -> None:
             if not told:
@@ -584,7 +587,7 @@ def _warm_up_components(campaign: Campaign, warm: WarmUp) -> None:
     """Every planner, smoother, cost and current field of the campaign, and the reference."""
     seen: set[str] = set()
 
-    def once(what: str, component: Component, fn: Callable[[], Any]) -> None:
+    def once(what: str, component: Component, fn: Callable[..., Any]) -> None:
         key = canonical_json([what.split()[0], component.id, component.params])
         if key not in seen:
             seen.add(key)
@@ -645,14 +648,14 @@ def _size_problems(exp: Experiment, worlds: list[PreparedWorld]) -> list[str]:
     return problems
 
 
-def _suite_worlds(exp: Experiment, registry: Registry) -> tuple[Any, list[PreparedWorld]]:
+def _suite_worlds(exp: Experiment, suite_name: str, registry: Registry) -> tuple[Any, list[PreparedWorld]]:
     """A suite's problems as worlds (one terrain built once for all its problems); the suite
     fixes each problem's vehicle and cost, so the experiment must not ask for others."""
     import time
 
     from bench.suites import problem_world, resolve_suite
 
-    suite = resolve_suite(exp.suite)
+    suite = resolve_suite(suite_name)
     unsupported = sorted({p.currents.id for p in suite.problems} - {"none"})
     if unsupported:
         raise ConfigError(f"suite {suite.full_name}: currents {unsupported[0]!r} are not supported yet")

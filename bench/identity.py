@@ -119,7 +119,7 @@ def code_files(obj: Any) -> list[str]:
     if module is None or not path or not os.path.isfile(path):
         return []
     package = module.__name__.partition(".")[0]
-    names = set()
+    names: set[str] = set()
     with contextlib.suppress(OSError, SyntaxError, ValueError):
         for node in ast.walk(ast.parse(Path(path).read_bytes())):
             if isinstance(node, ast.Import):

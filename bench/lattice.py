@@ -12,6 +12,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from bench._lattice_kernels import (
     PENDING,
@@ -99,7 +100,7 @@ class Lattice:
     def n_nodes(self) -> int:
         return int(np.prod(self.shape))
 
-    def positions(self, idx: np.ndarray) -> np.ndarray:
+    def positions(self, idx: npt.ArrayLike) -> np.ndarray:
         return self.origin + np.asarray(idx, dtype=float) * self.spacing
 
     def nearest_index(self, point: np.ndarray) -> np.ndarray:

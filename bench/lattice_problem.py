@@ -113,12 +113,13 @@ class LatticeProblem:
     def count_examined(
         self,
         effort: EffortCounter,
-        planes: np.ndarray,
+        planes: np.ndarray | int,
         j: np.ndarray,
         k: np.ndarray,
         cost_reads: str = "allowed",
     ) -> None:
-        """Charge `effort` for scanning the window of the nodes (planes[i], j[i], k[i]).
+        """Charge `effort` for scanning the window of the nodes (planes[i], j[i], k[i]); one plane
+        number stands for all the nodes.
 
         Each candidate edge (a window edge that stays on the lattice) is one segment check of
         that edge's length, answered from the precomputed edge table; `cost_reads` says which

@@ -9,11 +9,15 @@ from __future__ import annotations
 import copy
 import inspect
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 from bench.errors import ParameterError
 from bench.identity import canonical_json
+
+if TYPE_CHECKING:
+    from bench.registry import ComponentSpec
 
 CLOSED = ("both", "left", "right", "neither")
 
@@ -210,11 +214,14 @@ class Categorical:
 
 Distribution = Real | Integer | Categorical  # what a planner's `tuning_space` maps names to
 
+_P = TypeVar("_P", bound="Parameterized")
+
 
 class Parameterized:
     """Base for planners and world factories: parameters come from `__init__`'s keywords."""
 
-    param_constraints: ClassVar[dict[str, Constraint]] = {}
+    param_constraints: ClassVar[Mapping[str, Constraint]] = {}  # Mapping: a subclass may narrow it
+    spec: ComponentSpec | None  # what the registry made it from (`Registry.make_*`); unset otherwise
 
     @classmethod
     def param_names(cls) -> list[str]:
@@ -241,7 +248,7 @@ class Parameterized:
     def get_params(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.param_names()}
 
-    def set_params(self, **params: Any) -> Parameterized:
+    def set_params(self: _P, **params: Any) -> _P:
         valid = set(self.param_names())
         for key, value in params.items():
             if key not in valid:
@@ -251,7 +258,7 @@ class Parameterized:
             setattr(self, key, value)
         return self
 
-    def clone(self) -> Parameterized:
+    def clone(self: _P) -> _P:
         return type(self)(**copy.deepcopy(self.get_params()))
 
     def validate_params(self) -> None:

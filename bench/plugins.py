@@ -11,7 +11,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
@@ -20,6 +20,9 @@ from bench.errors import PluginAPIWarning, PluginError, suggest
 from bench.input_files import readable_file
 from bench.plugin_api import check_declared_api, declared_api
 from bench.registry import HOOKS, Registry
+
+if TYPE_CHECKING:
+    from importlib.metadata import EntryPoint
 
 # Python hides DeprecationWarnings outside __main__; these are for whoever runs the plugin
 warnings.filterwarnings("default", category=PluginAPIWarning)
@@ -295,7 +298,7 @@ def probe_third_party(pm: pluggy.PluginManager, plugin_files: list, entry_points
     import signal
     import time
 
-    sources: list[tuple[str, object]] = [(f"entry point {ep.name!r} ({ep.value})", ep)
+    sources: list[tuple[str, EntryPoint | str | os.PathLike[str]]] = [(f"entry point {ep.name!r} ({ep.value})", ep)
                                          for ep in entry_points]
     sources += [(f"plugin file {Path(f)}", f) for f in plugin_files
                 if Path(f).is_file() and _module_name(Path(f)) not in sys.modules]
@@ -313,7 +316,7 @@ def probe_third_party(pm: pluggy.PluginManager, plugin_files: list, entry_points
                     module = load_plugin_file(source)
                     pm.register(module, module.__name__)
                 else:
-                    pm.register(source.load(), source.name)  # type: ignore[attr-defined]
+                    pm.register(source.load(), source.name)
                 build_registry(pm)
             except BaseException:  # noqa: S110 - reported by the in-process import, in one line
                 pass

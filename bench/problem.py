@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bench.cost import PathCost, PathLength
+from bench.cost import CostModel, PathLength
 from bench.currents import CurrentField, still_water
 from bench.effort import EffortCounter
 from bench.termination import (
@@ -79,7 +79,7 @@ class Problem:
     budget: Budget = field(default_factory=Budget)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     seed: int = 0  # the trial seed that made `rng`; OMPL planners seed their own RNG from it
-    cost: PathCost = field(default_factory=PathLength)
+    cost: CostModel = field(default_factory=PathLength)
     goal_tolerance: float = 1.0  # metres
     effort: EffortCounter = field(default_factory=EffortCounter)  # this trial's queries
     currents: CurrentField = field(default_factory=still_water)  # the water the vehicle moves in

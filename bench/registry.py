@@ -14,7 +14,7 @@ import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from bench.errors import (
     ParameterError,
@@ -30,28 +30,38 @@ from bench.errors import (
 )
 from bench.schema import CORE_NAMES, Column
 
+if TYPE_CHECKING:  # the bases of what specs point at; they import the registry's users
+    from bench.cost import CostModel
+    from bench.currents import CurrentFactory
+    from bench.params import Parameterized
+    from bench.planner import Planner
+    from bench.smoothing import Smoother
+    from bench.world import WorldFactory
+
+    P = TypeVar("P", bound=Parameterized)
+
 
 @dataclass(frozen=True)
 class PlannerSpec:
     id: str
-    entry_point: str | type  # "module:Class" (imported lazily) or the class itself
+    entry_point: str | type[Planner]  # "module:Class" (imported lazily) or the class itself
     kwargs: dict[str, Any] = field(default_factory=dict)  # defaults on top of the class's
     description: str = ""
     plugin: str = field(default="", compare=False, repr=False, kw_only=True)  # set at registration
 
-    def load(self) -> type:
+    def load(self) -> type[Planner]:
         return _load(self, "entry_point")
 
 
 @dataclass(frozen=True)
 class WorldSpec:
     id: str
-    entry_point: str | type
+    entry_point: str | type[WorldFactory]
     kwargs: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     plugin: str = field(default="", compare=False, repr=False, kw_only=True)
 
-    def load(self) -> type:
+    def load(self) -> type[WorldFactory]:
         return _load(self, "entry_point")
 
 
@@ -79,12 +89,12 @@ class CurrentSpec:
     `bench.currents.CurrentField`."""
 
     id: str
-    entry_point: str | type
+    entry_point: str | type[CurrentFactory]
     kwargs: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     plugin: str = field(default="", compare=False, repr=False, kw_only=True)
 
-    def load(self) -> type:
+    def load(self) -> type[CurrentFactory]:
         return _load(self, "entry_point")
 
 
@@ -94,12 +104,12 @@ class SmootherSpec:
     "module:Class"), made with `kwargs` on top of its constructor defaults."""
 
     id: str
-    entry_point: str | type
+    entry_point: str | type[Smoother]
     kwargs: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     plugin: str = field(default="", compare=False, repr=False, kw_only=True)
 
-    def load(self) -> type:
+    def load(self) -> type[Smoother]:
         return _load(self, "entry_point")
 
 
@@ -108,16 +118,17 @@ class CostSpec:
     """A path cost plugin: a `bench.cost.CostModel` subclass (parameters are its keywords)."""
 
     id: str
-    entry_point: str | type
+    entry_point: str | type[CostModel]
     kwargs: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     plugin: str = field(default="", compare=False, repr=False, kw_only=True)
 
-    def load(self) -> type:
+    def load(self) -> type[CostModel]:
         return _load(self, "entry_point")
 
 
-AnySpec = PlannerSpec | WorldSpec | MetricSpec | CurrentSpec | CostSpec | SmootherSpec
+ComponentSpec = PlannerSpec | WorldSpec | CurrentSpec | CostSpec | SmootherSpec  # what make_* build
+AnySpec = ComponentSpec | MetricSpec
 
 
 @dataclass
@@ -182,14 +193,6 @@ class Registry:
             raise _KINDS[kind].unknown(spec_id, table)
         return table[spec_id]
 
-    def _make(self, kind: str, spec_id: str, overrides: dict[str, Any]) -> Any:
-        """The object a spec declares, with its parameters (spec kwargs, then `overrides`)
-        validated, stamped with the spec it was made from (Gymnasium's `env.spec`)."""
-        spec = self._spec(kind, spec_id)
-        obj = _construct(spec.load(), kind, spec_id, spec.kwargs, overrides)
-        obj.spec = spec
-        return obj
-
     def planner_spec(self, planner_id: str) -> PlannerSpec:
         return self._spec("planner", planner_id)
 
@@ -208,27 +211,32 @@ class Registry:
     def smoother_spec(self, smoother_id: str) -> SmootherSpec:
         return self._spec("smoother", smoother_id)
 
-    def make_planner(self, planner_id: str, **overrides: Any) -> Any:
-        return self._make("planner", planner_id, overrides)
+    def make_planner(self, planner_id: str, **overrides: Any) -> Planner:
+        spec = self.planner_spec(planner_id)
+        return _construct(spec, spec.load(), "planner", overrides)
 
-    def make_world_factory(self, world_id: str, **overrides: Any) -> Any:
-        return self._make("world", world_id, overrides)
+    def make_world_factory(self, world_id: str, **overrides: Any) -> WorldFactory:
+        spec = self.world_spec(world_id)
+        return _construct(spec, spec.load(), "world", overrides)
 
-    def make_currents(self, currents_id: str, **overrides: Any) -> Any:
+    def make_currents(self, currents_id: str, **overrides: Any) -> CurrentFactory:
         """A current factory (`factory.build(world) -> CurrentField`), parameters checked."""
-        return self._make("currents", currents_id, overrides)
+        spec = self.currents_spec(currents_id)
+        return _construct(spec, spec.load(), "currents", overrides)
 
-    def make_cost(self, cost_id: str, **overrides: Any) -> Any:
+    def make_cost(self, cost_id: str, **overrides: Any) -> CostModel:
         """An unbound cost model; `Problem` binds it to its vehicle, currents and effort."""
-        return self._make("cost", cost_id, overrides)
+        spec = self.cost_spec(cost_id)
+        return _construct(spec, spec.load(), "cost", overrides)
 
-    def make_smoother(self, smoother_id: str, **overrides: Any) -> Any:
-        return self._make("smoother", smoother_id, overrides)
+    def make_smoother(self, smoother_id: str, **overrides: Any) -> Smoother:
+        spec = self.smoother_spec(smoother_id)
+        return _construct(spec, spec.load(), "smoother", overrides)
 
 
 @dataclass(frozen=True)
 class _Kind:
-    spec_type: type
+    spec_type: type[AnySpec]
     attr: str  # the Registry table
     unknown: type  # the error for an id nobody registered
     hook: str  # the hook that declares this kind
@@ -252,7 +260,7 @@ _KINDS: dict[str, _Kind] = {
                       ("bench.smoothing", "Smoother"), "bench.smoothing.Smoother"),
 }
 HOOKS: dict[str, str] = {k.hook: kind for kind, k in _KINDS.items()}  # registration hook -> kind
-SPEC_TYPES: tuple[type, ...] = tuple(k.spec_type for k in _KINDS.values())
+SPEC_TYPES: tuple[type[AnySpec], ...] = tuple(k.spec_type for k in _KINDS.values())
 
 
 def _kind_of(spec: Any) -> str | None:
@@ -297,7 +305,7 @@ def _target_problem(obj: Any, kind: str) -> str:
     return f"must be a {k.base_doc} subclass or a 'module:Class' string, got {_show(obj)}"
 
 
-def _kwargs_problem(spec: Any, cls: type) -> str:
+def _kwargs_problem(spec: Any, cls: type[Parameterized]) -> str:
     """Why the spec's default parameters do not fit the class it names ("" when they do)."""
     try:
         valid = set(cls.param_names())
@@ -401,18 +409,21 @@ def _load(spec: Any, field_name: str) -> Any:
     return target
 
 
-def _construct(cls: type, kind: str, name: str, defaults: dict, overrides: dict) -> Any:
-    kwargs = copy.deepcopy(defaults)
+def _construct(spec: ComponentSpec, cls: type[P], kind: str, overrides: dict[str, Any]) -> P:
+    """The object `spec` declares (its class `cls`), with its parameters (spec kwargs, then
+    `overrides`) validated, stamped with the spec it was made from (Gymnasium's `env.spec`)."""
+    kwargs = copy.deepcopy(spec.kwargs)
     kwargs.update(overrides)
     valid = set(cls.param_names())
     unknown = sorted(set(kwargs) - valid)
     if unknown:
         raise ParameterError(
-            f"{kind} {name!r} has no parameter {unknown[0]!r}; it takes: {', '.join(sorted(valid)) or 'none'}"
+            f"{kind} {spec.id!r} has no parameter {unknown[0]!r}; it takes: {', '.join(sorted(valid)) or 'none'}"
         )
     try:
         obj = cls(**kwargs)
     except TypeError as exc:
-        raise ParameterError(f"{kind} {name!r} with {kwargs}: {exc}") from exc
+        raise ParameterError(f"{kind} {spec.id!r} with {kwargs}: {exc}") from exc
     obj.validate_params()
+    obj.spec = spec
     return obj

@@ -47,7 +47,7 @@ class Smoother(Parameterized):
 
 @dataclass(frozen=True)
 class SmoothingOutcome:
-    path: np.ndarray  # the path to record: the smoothed one, or the input after a fallback
+    path: np.ndarray | None  # the path to record: the smoothed one, or the input after a fallback
     time_s: float  # seconds of `smooth` (the harness's own checks excluded)
     fell_back: bool  # the input was kept
     message: str  # why, when it was ("" otherwise)

@@ -751,7 +751,7 @@ _INT_LIMIT = 2**63
 _NUMBER = frozenset({int, float})
 _NUMBER_OR_NONE = frozenset({int, float, type(None)})
 _LIST, _THREE = frozenset({list}), frozenset({3})
-_ALLOWED = {
+_ALLOWED: dict[str, frozenset[type]] = {
     "float64": frozenset({int, float, type(None)}),
     "int64": frozenset({int, type(None)}),
     "string": frozenset({str, type(None)}),
@@ -940,7 +940,9 @@ def _arrow_column(col: Column, values: list[Any], inferred: bool) -> Any:
     """
     import pyarrow as pa
 
-    types = {"string": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_()}
+    types: dict[str, pa.DataType] = {
+        "string": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_()
+    }
     if inferred and col.dtype == "string":  # an undeclared column of mixed values
         values = [v if v is None or isinstance(v, str) else json.dumps(v, default=str) for v in values]
     array = pa.array(values, type=types[col.dtype])
@@ -1043,8 +1045,9 @@ def _stream(journal: Path, entries: list[_Entry], schema: RowSchema, runs: _Tabl
             return
         sizes = np.array([len(a) for _, a in parts])
         take = pa.array(np.repeat(np.arange(len(parts)), sizes))
+        ident_types: tuple[pa.DataType, ...] = (pa.string(), pa.string(), pa.string(), pa.int64())
         arrays = [pa.array([ident[i] for ident, _ in parts], type=t).take(take)
-                  for i, t in enumerate((pa.string(), pa.string(), pa.string(), pa.int64()))]
+                  for i, t in enumerate(ident_types)]
         values = np.concatenate([a for _, a in parts])
         if names[0] == "index":
             starts = np.repeat(np.cumsum(sizes) - sizes, sizes)
@@ -1101,7 +1104,7 @@ def save_world(run_dir: Path, label: str, world: World, summary: dict[str, Any],
     stem = label_stem(label)
     hf = world.heightfield
     npz = folder / f"{stem}.npz"
-    arrays = dict(extra or {})
+    arrays: dict[str, Any] = dict(extra or {})  # Any: numpy types **kwds as able to reach allow_pickle
     if world.geo is not None:  # so the report can draw a graticule without the data file
         geo = world.geo
         arrays[GEO_FRAME] = np.array([geo.lon0, geo.lat0, geo.x_offset, geo.y_offset, geo.lon_west],
@@ -1208,7 +1211,7 @@ def manifest(root_seed: int, trial_seeds: list[int], plugins: list[dict[str, str
              plugin_files: tuple[str, ...] = ()) -> dict[str, Any]:
     """Provenance of a run: versions of the packages and plugin distributions, plugin files
     (with a hash of their content), the git commit and whether the tree had local changes."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in _PACKAGES:
         try:
             versions[name] = metadata.version(name)

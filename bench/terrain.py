@@ -22,7 +22,7 @@ def read_only(value: object, dtype: type = float) -> np.ndarray:
     """A read-only view of `value` as an array (no copy when it already is one): what every
     shared array a plugin can reach is, so no planner, smoother or metric can change what
     another trial sees (writing raises, and is that plugin's failure)."""
-    view = np.asarray(value, dtype=dtype).view()
+    view: np.ndarray = np.asarray(value, dtype=dtype).view()
     view.flags.writeable = False
     return view
 

@@ -42,7 +42,8 @@ from bench.vehicle import Vehicle
 from bench.worker import TrialContext, WorkItem
 from bench.world import World, WorldFactory
 
-DEFAULT_BUDGET = Budget(time_limit=1.0)
+DEFAULT_TIME_LIMIT_S = 1.0
+DEFAULT_BUDGET = Budget(time_limit=DEFAULT_TIME_LIMIT_S)
 ITERATION_BUDGET = 3
 
 
@@ -66,11 +67,11 @@ class SmootherCheckError(AssertionError):
     """A smoother broke the contract; the message says which smoother, which check, and why."""
 
 
-def _fail(planner: Any, check: str, why: str) -> None:
+def _fail(planner: Any, check: str, why: str) -> NoReturn:
     raise PlannerCheckError(f"{type(planner).__name__}: {check}: {why}")
 
 
-def _fail_world(factory: Any, check: str, why: str) -> None:
+def _fail_world(factory: Any, check: str, why: str) -> NoReturn:
     raise WorldCheckError(f"{type(factory).__name__}: {check}: {why}")
 
 
@@ -222,7 +223,7 @@ def check_solution(planner: Planner, world: World, budget: Budget) -> None:
 def check_time_limit(planner: Planner, world: World, budget: Budget) -> None:
     """At the time limit the caller asked for, solve returns within a small slack: a planner that
     does not poll `ptc()` in its loops fails here."""
-    limit = budget.time_limit if budget.time_limit is not None else DEFAULT_BUDGET.time_limit
+    limit = budget.time_limit if budget.time_limit is not None else DEFAULT_TIME_LIMIT_S
     slack = max(0.25 * limit, 0.25)
     run = _run(planner, world, seed=3, budget=Budget(time_limit=limit), hard_limit=limit + 30)
     took = run.row["planning_time_s"]
@@ -299,9 +300,9 @@ def check_anytime_progress(planner: Planner, world: World, budget: Budget) -> No
 
 
 def _same_path(a: CheckRun, b: CheckRun) -> bool:
-    if (a.path is None) != (b.path is None):
-        return False
-    return a.path is None or (a.path.shape == b.path.shape and np.array_equal(a.path, b.path))
+    if a.path is None or b.path is None:
+        return a.path is None and b.path is None
+    return a.path.shape == b.path.shape and np.array_equal(a.path, b.path)
 
 
 PLANNER_CHECKS: tuple[Callable[[Planner, World, Budget], None], ...] = (

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from bench.cost import PathCost, PathLength
+from bench.cost import CostModel, PathLength
 from bench.currents import CurrentField, still_water
 from bench.identity import canonical_json
 from bench.problem import Budget, Problem
@@ -125,7 +125,7 @@ class Trial:
         self,
         world: World,
         currents: CurrentField | None = None,
-        cost: PathCost | None = None,
+        cost: CostModel | None = None,
         start_time_s: float | None = None,
     ) -> Problem:
         """The trial's problem on its (already built) world: the random stream depends on the

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pandas as pd
@@ -122,9 +122,9 @@ class TuneInterrupted(KeyboardInterrupt):
 # -- the tuning space ------------------------------------------------------------------------------
 def tuning_space(registry: Registry, planner_id: str) -> dict[str, Distribution]:
     """The planner's declared space, checked against its parameters and their constraints."""
-    cls = registry.planners[planner_id].load() if planner_id in registry.planners else None
-    if cls is None:
+    if planner_id not in registry.planners:
         registry.make_planner(planner_id)  # raises the one-line "unknown planner" with hints
+    cls = registry.planners[planner_id].load()
     space = dict(getattr(cls, "tuning_space", {}) or {})
     if not space:
         tunable = sorted(p for p, s in registry.planners.items() if getattr(s.load(), "tuning_space", None))
@@ -534,7 +534,8 @@ def summary_table(trials: pd.DataFrame, order: list[str], failure_gap: float) ->
     from scipy.stats import wilcoxon
 
     t = trials.copy()
-    t["score"] = [run_gap(r, failure_gap) for r in t.to_dict("records")]
+    records = cast("list[dict[str, Any]]", t.to_dict("records"))  # its column names are strings
+    t["score"] = [run_gap(r, failure_gap) for r in records]
     defaults = next((name for name in order if name.endswith(":defaults")), None)
     base = t[t["planner"] == defaults].set_index(["problem", "seed"])["score"] if defaults else None
     rows = []

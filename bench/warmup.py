@@ -39,8 +39,9 @@ def tiny_world(obstacle: bool = False) -> World:
         box.apply_translation((2000.0, 2500.0, 700.0))
         obstacles.append(box)
     world = World(
-        "warm-up", Heightfield(x, y, z), [[0, 0, 0], [4000.0, 3000.0, 1000.0]],
-        [500.0, 1500.0, 700.0], [3500.0, 1500.0, 700.0], [500.0, 500.0, 100.0], obstacles,
+        "warm-up", Heightfield(x, y, z), np.array([[0.0, 0.0, 0.0], [4000.0, 3000.0, 1000.0]]),
+        np.array([500.0, 1500.0, 700.0]), np.array([3500.0, 1500.0, 700.0]),
+        np.array([500.0, 500.0, 100.0]), obstacles,
     )
     _WORLDS[obstacle] = world
     return world

@@ -201,9 +201,9 @@ def run_item(item: WorkItem, ctx: TrialContext, phase: Callable[[str], None]) ->
         return failure_record(item, ctx.schema, PlanStatus.ERROR, f"cannot set up the trial: {_oneline(exc)}")
     prepared = _prepare(ctx, trial, world, template)
     if prepared.error is not None:
-        record = failure_record(item, ctx.schema, prepared.error.status, str(prepared.error))
-        record.prepare_failed = True
-        return record
+        failed = failure_record(item, ctx.schema, prepared.error.status, str(prepared.error))
+        failed.prepare_failed = True
+        return failed
     phase("solve")
     planner = prepared.planner
     problem = ctx.problem(trial, world)
@@ -534,7 +534,9 @@ def _measure(ctx: TrialContext, problem: Any, result: PlanResult, planned: Plann
     path, smoothing = _smoothed(ctx, problem, planned, trial)
     notes = list(planned.notes)
     row.update(smoothing)
-    if path is planned.path or (path is not None and np.array_equal(path, planned.path)):
+    if path is planned.path or (
+        path is not None and planned.path is not None and np.array_equal(path, planned.path)
+    ):
         free, inspection, report = planned.collision_free, planned.inspection, planned.flyability
         cost, time_s, energy = planned.cost, planned.travel_time_s, planned.energy_j
     else:

@@ -15,7 +15,7 @@ import contextlib
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numpy as np
 
@@ -260,7 +260,8 @@ class World:
         """Seabed plus obstacles as one mesh, for export and display."""
         import trimesh
 
-        return trimesh.util.concatenate([self.seabed_mesh, *self.obstacles])
+        # trimesh annotates concatenate with its base class; meshes concatenate to a Trimesh
+        return cast("trimesh.Trimesh", trimesh.util.concatenate([self.seabed_mesh, *self.obstacles]))
 
     def summary(self, radius: float) -> dict[str, Any]:
         """Plain values describing the world; computed even when its endpoints are unusable."""
@@ -366,7 +367,8 @@ def build_world(factory: WorldFactory, vehicle: Vehicle | None = None) -> World:
     """`factory.build(vehicle=vehicle)` when its `build` takes a vehicle, else `factory.build()`:
     the one way every caller (harness, CLI, suites, remote workers) builds a world."""
     if vehicle is not None and takes_vehicle(factory):
-        return factory.build(vehicle=vehicle)
+        build: Callable[..., World] = factory.build  # its signature is read at run time
+        return build(vehicle=vehicle)
     return factory.build()
 
 

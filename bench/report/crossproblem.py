@@ -15,6 +15,7 @@ import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -56,7 +57,7 @@ def _check_complete(t: pd.DataFrame) -> None:
     """Every planner must have run on every problem: a missing cell is not a failure, it is a
     campaign that did not finish (resume it)."""
     cells = t.groupby(["problem", "planner"]).size().unstack("planner")
-    holes = cells.isna().stack()
+    holes = cast("pd.Series", cells.isna().stack())  # one column level stacks to a Series
     holes = holes[holes]
     if len(holes):
         problem, planner = holes.index[0]
@@ -372,8 +373,8 @@ def rank_test(table: pd.DataFrame, posthoc: str = "nemenyi", alpha: float = 0.05
         chi2, p, f, f_p = 0.0, 1.0, 0.0, 1.0  # every problem a full tie: no evidence at all
         notes.append("every problem ties all planners (e.g. all failed): nothing to rank")
     elif k >= 3:
-        chi2, p = stats.friedmanchisquare(*values.T)
-        chi2, p = float(chi2), float(p)
+        statistic, pvalue = stats.friedmanchisquare(*values.T)
+        chi2, p = float(statistic), float(pvalue)
         denom = n * (k - 1) - chi2
         f = (n - 1) * chi2 / denom if denom > 0 else math.inf
         f_p = float(stats.f.sf(f, k - 1, (k - 1) * (n - 1))) if math.isfinite(f) else 0.0

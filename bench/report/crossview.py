@@ -94,7 +94,7 @@ def profile_figure(profile: pd.DataFrame, colour: dict[str, str]) -> plt.Figure:
     for planner, g in profile.groupby("planner", sort=False):
         x = np.append(g["tau"].to_numpy(float), right)
         y = np.append(g["fraction"].to_numpy(float), g["fraction"].iloc[-1])
-        ax.step(x, y, where="post", color=colour[planner], label=planner)
+        ax.step(x, y, where="post", color=colour[str(planner)], label=planner)
     if right > 2.0:  # Dolan and More's log2 axis once the ratios span a factor of two
         ax.set_xscale("log", base=2)
     ax.set_xlim(1.0, right)
@@ -112,7 +112,7 @@ def ecdf_figure(ecdf: pd.DataFrame, colour: dict[str, str], xlabel: str,
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for planner, g in ecdf.groupby("planner", sort=False):
         if len(g):
-            ax.step(g["x"], g["fraction"], where="post", color=colour[planner], label=planner)
+            ax.step(g["x"], g["fraction"], where="post", color=colour[str(planner)], label=planner)
     xs = ecdf["x"].to_numpy(float)
     if xs.size and xs.min() > 0 and xs.max() / xs.min() > 20:
         ax.set_xscale("log")

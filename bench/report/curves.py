@@ -68,7 +68,7 @@ def bands(results: Results, world: str, axis: str) -> list[Band]:
                 best[row] = _best_so_far(by_key[key], axis, grid)
         q = np.quantile(best, [0.25, 0.5, 0.75], axis=0, method="inverted_cdf") / 1000.0
         q[~np.isfinite(q)] = np.nan
-        out.append(Band(planner, grid, q[1], q[0], q[2], len(keys)))
+        out.append(Band(str(planner), grid, q[1], q[0], q[2], len(keys)))
     return out
 
 
@@ -96,7 +96,7 @@ def representative_paths(results: Results, world: str) -> dict[str, dict[str, np
             if len(rows):
                 found[name] = rows[["x", "y", "z"]].to_numpy(float)
         if found:
-            out[planner] = found
+            out[str(planner)] = found
     return out
 
 

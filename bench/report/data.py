@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -37,7 +37,8 @@ class Seabed:
     start: np.ndarray
     goal: np.ndarray
     surface_z: float | None = None  # the sea surface (None: the top of the bounds)
-    arrows: tuple[np.ndarray, ...] | None = None  # gx, gy, u, v at the planning depth, depth, t
+    # gx, gy, u, v at the planning depth, that depth (m) and t (s)
+    arrows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float] | None = None
     arrows3d: np.ndarray | None = None  # (M, 6) x, y, z, u, v, w on a few depth layers
     geo: GeoFrame | None = None  # lon/lat of a world from geographic data (its graticule)
 
@@ -102,7 +103,8 @@ def _read_seabed(path: Path) -> Seabed:
             if "surface_z" in npz.files:
                 arrays["surface_z"] = float(npz["surface_z"])
             if all(k in npz.files for k in ARROW_ARRAYS):
-                arrays["arrows"] = tuple(np.asarray(npz[k], dtype=float) for k in ARROW_ARRAYS)
+                gx, gy, u, v, depth_m, t = (np.asarray(npz[k], dtype=float) for k in ARROW_ARRAYS)
+                arrays["arrows"] = (gx, gy, u, v, float(depth_m), float(t))
             if "arrows3d" in npz.files:
                 arrays["arrows3d"] = np.asarray(npz["arrows3d"], dtype=float).reshape(-1, 6)
             if storage.GEO_FRAME in npz.files:
@@ -180,7 +182,8 @@ def _relabel(trials: pd.DataFrame, label: str, ident: str, params: str) -> dict[
     used: dict[str, tuple] = {}
     mapping: dict[tuple, str] = {}
     counters: dict[str, int] = {}
-    for (cid, cparams), labels in by_config.items():
+    for key, labels in by_config.items():
+        cid, cparams = cast("tuple[str, str]", key)  # grouped by (id, params)
         preferred = cid if per_id[cid] == 1 else labels[0]
         new = preferred
         while new in used and used[new] != (cid, cparams):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -14,7 +15,7 @@ from bench.report.data import Results, Seabed
 from bench.report.figures import stride
 
 LABEL_WIDTH = 60  # characters of a planner label in a legend (the hover shows them all)
-LAYOUT = {"template": "plotly_white", "height": 420, "margin": {"l": 60, "r": 20, "t": 50, "b": 50}}
+LAYOUT: dict[str, Any] = {"template": "plotly_white", "height": 420, "margin": {"l": 60, "r": 20, "t": 50, "b": 50}}
 
 
 def _rgba(hex_colour: str, alpha: float) -> str:

@@ -151,15 +151,16 @@ def _write_folders(t: pd.DataFrame, out: Path, function_id: dict[str, int],
         folder = out / label_stem(str(planner))  # safe: a label may be '..'
         info = str(gp["planner_params"].iloc[0]) if "planner_params" in gp.columns else ""
         for problem, g in gp.groupby("problem", sort=False):
-            fid, name = function_id[problem], label_stem(str(problem))
+            fid, name = function_id[str(problem)], label_stem(str(problem))
             dat_rel = f"data_f{fid}_{name}/IOHprofiler_f{fid}_DIM{DIMENSION}.dat"
             lines: list[str] = []
             runs = []
-            for row in g.itertuples(index=False):
-                block = _block(int(row.ioh_evals), float(row.ioh_y), steps.get((problem, planner, row.trial), []))
+            columns = (g["ioh_evals"].tolist(), g["ioh_y"].tolist(), g["trial"].tolist())
+            for evals, y, trial in zip(*columns, strict=True):
+                block = _block(int(evals), float(y), steps.get((problem, planner, trial), []))
                 lines += block
                 best_ev, best_y = _best(block)
-                runs.append({"instance": INSTANCE, "evals": int(row.ioh_evals),
+                runs.append({"instance": INSTANCE, "evals": int(evals),
                              "best": {"evals": best_ev, "y": best_y, "x": []}})
             (folder / dat_rel).parent.mkdir(parents=True, exist_ok=True)
             (folder / dat_rel).write_text("\n".join(lines) + "\n")

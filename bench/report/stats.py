@@ -7,7 +7,7 @@ with other failures (the convention of `failure = +inf cost`), and the counts ar
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from typing import Any
 
 import numpy as np
@@ -118,7 +118,8 @@ def signed_rank_p(d: np.ndarray) -> float:
     if n == 0:
         return 1.0
     if n > EXACT_MAX_PAIRS:
-        return float(stats.wilcoxon(d, alternative="two-sided", method="asymptotic").pvalue)
+        # scipy-stubs 1.17 take method="asymptotic" only with keepdims=True; scipy takes it always
+        return float(stats.wilcoxon(d, alternative="two-sided", method="asymptotic").pvalue)  # type: ignore[call-overload]
     ranks = _doubled_ranks(np.abs(d))
     counts = np.zeros(int(ranks.sum()) + 1)
     counts[0] = 1.0  # sign patterns by positive rank sum; at most 2^50, exact in float64
@@ -398,7 +399,7 @@ def _costs(g: pd.DataFrame, metric: str) -> np.ndarray:
     return values
 
 
-def _compare_pair(world: str, ga: pd.DataFrame, gb: pd.DataFrame, metric: str) -> dict:
+def _compare_pair(world: Hashable, ga: pd.DataFrame, gb: pd.DataFrame, metric: str) -> dict:
     paired = _shares_seeds(ga, gb)
     if paired:
         gb = gb.set_index("seed").loc[ga["seed"]].reset_index()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -128,12 +129,12 @@ def write_results(out: Path, planners: list[str] | None = None, trials: int = 8,
                 status = "timeout" if kind == "time" else "failed"
             path = None if failed else _path(world, wiggle, rng)
             key = run_key("paper", world_params, planner, pjson, seed)
-            row = {"run_key": key, "planner": planner, "planner_id": planner,
+            row: dict[str, Any] = {"run_key": key, "planner": planner, "planner_id": planner,
                    "planner_params": pjson, "world": world_label, "world_id": "paper",
                    "world_params": world_params, "trial": trial, "seed": seed}
             row.update(_trial_row(world, planner, trial, seed, rng, path, status))
             rows.append(row)
-            ident = {"run_key": key, "planner": planner, "world": world_label, "trial": trial}
+            ident: dict[str, Any] = {"run_key": key, "planner": planner, "world": world_label, "trial": trial}
             records.append({"path": None if path is None else path.tolist(), "progress": None})
             if path is not None:
                 path_rows.append(pd.DataFrame({**ident, "index": np.arange(len(path)),
@@ -153,14 +154,15 @@ def write_results(out: Path, planners: list[str] | None = None, trials: int = 8,
     frame.to_parquet(out / "runs.parquet", index=False)
     frame.to_csv(out / "runs.csv", index=False)
     with open(out / "trials.jsonl", "w") as fh:  # the journal the tables were made from
-        for row, rec in zip(frame.to_dict(orient="records"), records, strict=True):
-            fh.write(json.dumps({"row": row, **rec}, default=float) + "\n")
+        for stored, rec in zip(frame.to_dict(orient="records"), records, strict=True):
+            fh.write(json.dumps({"row": stored, **rec}, default=float) + "\n")
     pd.concat(path_rows, ignore_index=True).to_parquet(out / "paths.parquet", index=False)
     cols = ["run_key", "planner", "world", "trial", "iteration", "time_s", "best_cost"]
     progress = pd.concat(progress_rows, ignore_index=True) if progress_rows else pd.DataFrame(columns=cols)
     progress[cols].to_parquet(out / "progress.parquet", index=False)
     stem = label_stem(world_label)  # a label is never a path (bench.labels)
-    np.savez(out / "worlds" / f"{stem}.npz", **world)
+    arrays: dict[str, Any] = world  # Any: numpy types **kwds as able to reach allow_pickle
+    np.savez(out / "worlds" / f"{stem}.npz", **arrays)
     summary = {"extent_m": [30000.0, 20000.0, 3000.0], "straight_line_m":
                float(np.linalg.norm(world["goal"] - world["start"]))}
     (out / "worlds" / f"{stem}.json").write_text(json.dumps(summary))

@@ -118,7 +118,7 @@ def summary_display(summary: pd.DataFrame, ocean: bool = False) -> pd.DataFrame:
         out.insert(at, "Mean travel time (h)", [_num(v, 3) for v in s["mean_travel_time_h"]])
         out.insert(at + 1, "Mean energy (kJ)", [_num(v, 1) for v in s["mean_energy_kj"]])
         if "score_field" in s.columns and (s["score_field"].fillna("") != "").any():
-            scored = {
+            scored: dict[str, pd.Series | list[str]] = {
                 SCORED_IN: s["score_field"].fillna("").replace("", DASH),
                 "Reached in score field": [_count(k, n) for k, n in zip(s["score_reached"], s["trials"], strict=True)],
                 "Mean travel time in score field (h)": [_num(v, 3) for v in s["mean_score_travel_time_h"]],

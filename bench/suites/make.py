@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.cost import PathCost, PathLength
+from bench.cost import CostModel, PathLength
 from bench.errors import UsageError, in_context
 from bench.identity import with_file_contents
 from bench.lattice import NODE_BYTES, lattice_shape
@@ -219,7 +219,7 @@ def _candidates(
     rng: np.random.Generator,
     *,
     vehicle: Vehicle,
-    cost: PathCost,
+    cost: CostModel,
     strata: Strata,
     min_distance: float,
     max_tries: int,

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.cost import PathCost
+from bench.cost import CostModel, PathCost
 from bench.lattice_problem import (
     EndpointError,
     LatticeProblem,
@@ -97,7 +97,7 @@ def measure(
     start: np.ndarray,
     goal: np.ndarray,
     vehicle: Vehicle,
-    cost: PathCost,
+    cost: CostModel,
     line_step: float = LINE_STEP_M,
 ) -> Difficulty | None:
     """The problem's difficulty, or None when it is infeasible (no lattice optimum)."""
