@@ -10,7 +10,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -29,6 +29,11 @@ from bench.cli_tune import tune_command
 from bench.console import print_line, print_whole, safe_cells, safe_text
 from bench.errors import BenchError, UsageError, in_context
 from bench.experiment import Experiment, load_experiment, parse_assignments, with_overrides
+
+if TYPE_CHECKING:
+    from rich.text import Text
+
+    from bench.params import Parameterized
 
 app = typer.Typer(
     add_completion=False,
@@ -452,7 +457,7 @@ def print_suite_tables(trials: Any) -> None:
 
 
 # -- list / plugins -----------------------------------------------------------------------------
-def _params_text(cls: type, overrides: dict[str, Any]) -> str:
+def _params_text(cls: type[Parameterized], overrides: dict[str, Any]) -> str:
     defaults = {**cls.param_defaults(), **overrides}
     return ", ".join(f"{k}={v!r}" for k, v in defaults.items()) or "-"
 
@@ -475,6 +480,7 @@ def list_cmd() -> None:
         table.add_column("description")
         table.add_column("parameters (defaults)")
         for sid, spec in sorted(getattr(registry, attr).items()):
+            params: str | Text
             try:  # a "module:Class" is imported here: the built-ins' modules are light
                 params = _params_text(spec.load(), spec.kwargs)
             except BenchError as exc:
@@ -667,7 +673,8 @@ def _usage_line(exc: BaseException) -> str:
     """A click usage error as one line: the message, and the command it was about."""
     message = " ".join(str(getattr(exc, "format_message", lambda: str(exc))()).split())
     ctx = getattr(exc, "ctx", None)
-    where = f" (see: {ctx.command_path} --help)" if ctx is not None and getattr(ctx, "command_path", "") else ""
+    command = getattr(ctx, "command_path", "") if ctx is not None else ""
+    where = f" (see: {command} --help)" if command else ""
     return f"error: {message}{where}"
 
 
