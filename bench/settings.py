@@ -144,7 +144,7 @@ def declared(cls: type) -> tuple[Setting, ...]:
 def _declare(cls: type) -> tuple[Setting, ...]:
     hints = typing.get_type_hints(cls)
     out: list[Setting] = []
-    for f in fields(cls):  # type: ignore[arg-type]  # an Experiment-like dataclass
+    for f in fields(cls):  # an Experiment-like dataclass
         declaration = f.metadata.get("setting")
         if not isinstance(declaration, Setting):
             raise TypeError(f"{cls.__name__}.{f.name} is not declared with setting(...)")
