@@ -10,6 +10,14 @@ process of its own), every metric, and the reference optimum. Targets: growth un
 peak under 600 MB.
 
     python benchmarks/bench_campaign_memory.py [--small 10000] [--trials 100000] [--jobs 2] [--json]
+    python benchmarks/bench_campaign_memory.py --tables-only [--small 10000] [--trials 100000]
+
+The full measurement takes about 80 minutes at 10^5 trials on a 2-core machine (every planning
+run forks a process per smoothed row). `--tables-only` measures the part of the parent that
+depends on the number of trials once the campaign loop is flat: it runs a heavy campaign of
+`--seed-runs` planning runs, copies its journal records (new run keys and trial numbers) into
+journals of `--small` and `--trials` rows, and measures how much writing the tables of each grows
+a fresh process (`storage.write_tables`, after a warm-up on one record).
 """
 
 from __future__ import annotations
@@ -57,13 +65,80 @@ def measure(trials: int, jobs: int) -> dict:
         return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+TABLES = """
+import resource, sys
+from pathlib import Path
+sys.path.insert(0, {root!r})
+from bench import storage
+storage.write_tables(Path({warm!r}))  # imports and first-use allocations out of the measurement
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+n = storage.write_tables(Path({run!r}))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"ran": n, "grown_mb": (peak - base) / 1024.0, "peak_rss_mb": peak / 1024.0}}))
+"""
+
+
+def measure_tables(small: int, trials: int, seed_runs: int, jobs: int) -> dict:
+    """Table-writing growth on copies of a real heavy campaign's records (see the docstring)."""
+    plugins = [str(ROOT / "tests" / "plugins" / "faulty.py"), str(ROOT / "tests" / "plugins" / "slow.py")]
+    with tempfile.TemporaryDirectory(prefix="seabench-memory-") as tmp:
+        tmp_path = Path(tmp)
+        code = CHILD.format(root=str(ROOT), plugins=plugins, trials=3 * seed_runs, jobs=jobs, results=tmp)
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"campaign failed: {done.stderr[-2000:]}")
+        (source,) = tmp_path.glob("*/trials.jsonl")
+        records = [json.loads(line) for line in source.read_text().splitlines()]
+        out = {}
+        for label, n in (("warm", 1), ("small", small), ("large", trials)):
+            run = tmp_path / label
+            run.mkdir()
+            (run / "schema.json").write_bytes((source.parent / "schema.json").read_bytes())
+            with open(run / "trials.jsonl", "w") as fh:
+                for i in range(n):
+                    record = records[i % len(records)]
+                    record["row"]["run_key"] = f"{i * 2654435761 % 2**64:016x}"
+                    record["row"]["trial"] = i // 3 + 1
+                    fh.write(json.dumps(record) + "\n")
+            if label != "warm":
+                code = "import json\n" + TABLES.format(root=str(ROOT), warm=str(tmp_path / "warm"), run=str(run))
+                done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+                if done.returncode != 0:
+                    raise SystemExit(f"write_tables failed: {done.stderr[-2000:]}")
+                out[label] = json.loads(done.stdout.strip().splitlines()[-1])
+        return out
+
+
+def main_tables(args: argparse.Namespace) -> None:
+    got = measure_tables(args.small, args.trials, args.seed_runs, args.jobs)
+    small, large = got["small"], got["large"]
+    per_1000 = (large["grown_mb"] - small["grown_mb"]) / ((large["ran"] - small["ran"]) / 1000.0)
+    out = {"small_trials": small["ran"], "trials": large["ran"],
+           "tables_growth_mb_small": round(small["grown_mb"], 1), "tables_growth_mb": round(large["grown_mb"], 1),
+           "tables_growth_mb_per_1000_trials": round(per_1000, 3),
+           "target_growth_mb_per_1000": TARGET_GROWTH_MB_PER_1000}
+    if args.json:
+        print(json.dumps(out))
+        return
+    ok = per_1000 < TARGET_GROWTH_MB_PER_1000
+    print(f"writing the tables grows the parent by {out['tables_growth_mb_small']:.1f} MB at "
+          f"{out['small_trials']:,} trials and {out['tables_growth_mb']:.1f} MB at {out['trials']:,}: "
+          f"{per_1000:.3f} MB per 1,000 trials (target < {TARGET_GROWTH_MB_PER_1000:g}) {'ok' if ok else 'MISSED'}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--small", type=int, default=10_000)
     parser.add_argument("--trials", type=int, default=100_000)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--tables-only", action="store_true",
+                        help="measure the tables' growth on copies of a heavy campaign's records")
+    parser.add_argument("--seed-runs", type=int, default=300, help="planning runs of that campaign")
     args = parser.parse_args()
+    if args.tables_only:
+        main_tables(args)
+        return
     t0 = time.perf_counter()
     small = measure(min(args.small, args.trials), args.jobs)
     big = measure(args.trials, args.jobs)
