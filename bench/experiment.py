@@ -218,13 +218,19 @@ def _check_owners(params: dict[str, Any], names: set[str], flag: str, what: str)
             raise ConfigError(f"{flag} {key!r} must be {what}.KEY=VALUE for a selected {what.lower()}")
 
 
+def _names(text: str, flag: str, example: str) -> list[str]:
+    """The names of a comma-separated option (`--planners a,b`): at least one."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise ConfigError(f"{flag} needs at least one name, e.g. {flag} {example}")
+    return names
+
+
 def _override_planners(exp: Experiment, given: dict[str, Any], _: Setting) -> Experiment:
     """`--planners a,b` (a file's entry of the same id keeps its parameters), then
     `--planner-param PLANNER.KEY=VALUE` on the selected planners."""
     if given.get("planners") is not None:
-        ids = [p.strip() for p in given["planners"].split(",") if p.strip()]
-        if not ids:
-            raise ConfigError("--planners needs at least one name, e.g. --planners aco,aco_pso")
+        ids = _names(given["planners"], "--planners", "aco,aco_pso")
         known = {e.id: e for e in exp.planners}
         exp = replace(exp, planners=tuple(known.get(i, Entry(i)) for i in ids))
     params = given.get("planner_params")
@@ -277,9 +283,7 @@ def _override_smoothers(exp: Experiment, given: dict[str, Any], _: Setting) -> E
     """`--smoothers a,b` (a file's entry of the same name keeps its parameters), then
     `--smoother-param SMOOTHER.KEY=VALUE` on every selected smoother of that id or label."""
     if given.get("smoothers") is not None:
-        ids = [p.strip() for p in given["smoothers"].split(",") if p.strip()]
-        if not ids:
-            raise ConfigError("--smoothers needs at least one name, e.g. --smoothers none,turns")
+        ids = _names(given["smoothers"], "--smoothers", "none,turns")
         by_name = {e.name: e for e in exp.smoothers}
         exp = replace(exp, smoothers=tuple(by_name.get(i, Entry(i)) for i in ids))
     params = given.get("smoother_params")
